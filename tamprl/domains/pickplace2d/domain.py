@@ -1,0 +1,171 @@
+"""The 2D pick-place TAMP domain: what the generic plan-refine-expand loop asks of it.
+
+It turns abstract actions into trajectory optimization problems (with seeded
+initializations), advances the world along refined trajectories, explains refinement
+failures as new fluents, and builds grounded task-planning problems straight from the
+world state (the PDDL domain is parsed once per object count).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from tamprl.core.predicate import Violation
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.predicates import OBSTRUCTION_PREDICATES, STANDOFF
+from tamprl.domains.pickplace2d.schemas import SCHEMAS
+from tamprl.domains.pickplace2d.symbolic import domain_pddl, target_names
+from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, heading
+from tamprl.motion.sco import TrajectoryProblem
+from tamprl.task.grounded import GroundTask
+from tamprl.task.grounding import ground
+from tamprl.task.pddl_parser import Problem as PDDLProblem
+from tamprl.task.pddl_parser import parse_domain
+
+
+# Largest change of x, y (distance units) and heading (rad) between two planner timesteps.
+MAX_PLAN_STEP = np.array([1.0, 1.0, 0.6])
+
+
+def parse_action(action: str) -> tuple[str, tuple[str, ...]]:
+    """"(transfer can0 targ3)" -> ("transfer", ("can0", "targ3"))"""
+    parts = action.strip("()").split()
+    return parts[0], tuple(parts[1:])
+
+
+def _atom(fact: str):
+    name, args = parse_action(fact)
+    return (name, args)
+
+
+@lru_cache(maxsize=None)
+def _lifted_domain(n_objects: int):
+    return parse_domain(domain_pddl(n_objects), path=f"<pickplace2d-{n_objects}obj>")
+
+
+def _wrap_near(theta: float, ref: float) -> float:
+    """theta shifted by 2*pi*k to lie within pi of ref."""
+    return ref + (theta - ref + np.pi) % (2 * np.pi) - np.pi
+
+
+def _lerp(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
+    return a[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (b - a)[None, :]
+
+
+class PickPlace2DDomain:
+    name = "pickplace2d"
+    schemas = SCHEMAS
+
+    # -- task planning --
+    def ground_task(self, world: World, extra: frozenset[str], goal: tuple[str, ...]) -> GroundTask:
+        domain = _lifted_domain(world.n_objects)
+        init = frozenset(_atom(f) for f in world.fluents() | extra)
+        problem = PDDLProblem(
+            name="tamp",
+            domain_name=domain.name,
+            objects={},
+            init=init,
+            goal_pos=tuple(_atom(f) for f in goal),
+            goal_neg=(),
+        )
+        return ground(domain, problem)
+
+    # -- motion planning --
+    def motion_problem(
+        self, world: World, action: str, rng: np.random.Generator | None = None, attempt: int = 0
+    ) -> TrajectoryProblem:
+        """The SCO problem refining ``action`` from ``world``; attempt > 0 randomizes the
+        initialization (final heading and a detour through a random via point)."""
+        name, args = parse_action(action)
+        schema = self.schemas[name]
+        T = schema.horizon
+        q0 = world.robot.copy()
+        jitter = attempt > 0 and rng is not None
+        if name == "moveto-and-grasp":
+            p = world.obj_pos[world.index(args[0])]
+            theta = np.arctan2(*(p - q0[:2])[::-1])
+            if jitter:
+                theta += rng.uniform(-np.pi / 2, np.pi / 2)
+            theta = _wrap_near(theta, q0[2])
+            h = heading(theta)
+            pre = np.r_[p - (geo.GRASP_OFFSET + STANDOFF) * h, theta]
+            end = np.r_[p - geo.GRASP_OFFSET * h, theta]
+            init = np.vstack([self._path(q0, pre, T - 3, rng if jitter else None), _lerp(pre, end, 4)[1:]])
+        elif name == "transfer":
+            t = geo.TARGETS[target_names().index(args[1])]
+            g0 = world.grasp_point()
+            theta = np.arctan2(*(t - g0)[::-1]) if np.linalg.norm(t - g0) > 1e-6 else q0[2]
+            if jitter:
+                theta += rng.uniform(-np.pi / 2, np.pi / 2)
+            theta = _wrap_near(theta, q0[2])
+            end = np.r_[t - geo.GRASP_OFFSET * heading(theta), theta]
+            init = self._path(q0, end, T, rng if jitter else None)
+        elif name == "place-and-retreat":
+            end = np.r_[q0[:2] - STANDOFF * heading(q0[2]), q0[2]]
+            init = _lerp(q0, end, T)
+        else:
+            raise ValueError(f"pickplace2d has no action schema {name!r}; known: {sorted(self.schemas)}")
+        fixed = np.zeros_like(init, dtype=bool)
+        fixed[0] = True
+        init[0] = q0
+        return TrajectoryProblem(
+            init=init,
+            blocks=schema.constraint_blocks(world, args),
+            fixed=fixed,
+            max_step=MAX_PLAN_STEP,
+            name=action,
+        )
+
+    @staticmethod
+    def _path(q0: np.ndarray, q1: np.ndarray, n: int, rng) -> np.ndarray:
+        """Straight line (heading turning over the first half), or through a random via point."""
+        if rng is None:
+            path = _lerp(q0, q1, n)
+            half = max(2, n // 2)
+            path[:half, 2] = np.linspace(q0[2], q1[2], half)
+            path[half:, 2] = q1[2]
+            return path
+        mid = 0.5 * (q0 + q1)
+        span = max(1.0, 0.5 * np.linalg.norm(q1[:2] - q0[:2]))
+        via = mid + np.r_[rng.normal(0.0, span, 2), 0.0]
+        via[:2] = np.clip(via[:2], [geo.WALL_X0 + 1, geo.WALL_Y0 + 1], [geo.WALL_X1 - 1, geo.WALL_Y1 - 1])
+        k = n // 2 + 1
+        return np.vstack([_lerp(q0, via, k), _lerp(via, q1, n - k + 1)[1:]])
+
+    def apply(self, world: World, action: str, traj: np.ndarray) -> World:
+        """The world after ``action`` follows ``traj`` (held objects ride at the grasp point)."""
+        name, args = parse_action(action)
+        out = world.copy()
+        out.robot = np.array(traj[-1], dtype=np.float64)
+        if name == "moveto-and-grasp":
+            out.held = world.index(args[0])
+        elif name == "transfer":
+            out.obj_pos[world.held] = out.grasp_point()
+        elif name == "place-and-retreat":
+            out.held = None
+        return out
+
+    def is_stable(self, world: World) -> bool:
+        """States a replan may restart from: nothing in the gripper."""
+        return world.held is None
+
+    def failure_fluents(self, action: str, violations: list[Violation]) -> frozenset[str]:
+        """Obstacles named by violated clearance constraints become (obstructs x obj)."""
+        _, args = parse_action(action)
+        out = set()
+        for v in violations:
+            if v.predicate in OBSTRUCTION_PREDICATES and len(v.args) == 2 and v.args[0] != args[0]:
+                out.add(f"(obstructs {v.args[0]} {args[0]})")
+        return frozenset(out)
+
+    def cleared_fluents(self, action: str, extra: frozenset[str]) -> frozenset[str]:
+        """Expansion fluents an action makes false (grasping x ends its obstructions)."""
+        name, args = parse_action(action)
+        if name != "moveto-and-grasp":
+            return extra
+        return frozenset(f for f in extra if not f.startswith(f"(obstructs {args[0]} "))
+
+    def initial_world(self, problem: PickPlaceProblem) -> World:
+        return problem.world.copy()

@@ -1,0 +1,101 @@
+"""World state of the 2D pick-place domain and its seeded problem sampler."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.symbolic import check_object_count, object_names, target_names
+
+
+def heading(theta) -> np.ndarray:
+    return np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+
+
+@dataclass
+class World:
+    """Poses the planner reasons about: robot (x, y, theta), object centres, what is held."""
+
+    robot: np.ndarray  # (3,)
+    obj_pos: np.ndarray  # (n, 2)
+    held: int | None = None
+
+    @property
+    def n_objects(self) -> int:
+        return len(self.obj_pos)
+
+    @property
+    def names(self) -> list[str]:
+        return object_names(self.n_objects)
+
+    def index(self, name: str) -> int:
+        return int(name[3:])
+
+    def grasp_point(self, pose: np.ndarray | None = None) -> np.ndarray:
+        pose = self.robot if pose is None else pose
+        return pose[:2] + geo.GRASP_OFFSET * heading(pose[2])
+
+    def copy(self) -> "World":
+        return replace(self, robot=self.robot.copy(), obj_pos=self.obj_pos.copy())
+
+    def fluents(self) -> frozenset[str]:
+        """Symbolic state read off the geometry (the task planner's Phi)."""
+        names, targs = self.names, target_names()
+        facts = set()
+        if self.held is None:
+            facts.add("(handempty)")
+        else:
+            facts.add(f"(holding {names[self.held]})")
+            g = self.grasp_point()
+            for j, t in enumerate(targs):
+                if np.linalg.norm(g - geo.TARGETS[j]) <= geo.OBJ_RADIUS:
+                    facts.add(f"(over {names[self.held]} {t})")
+        for i, o in enumerate(names):
+            if i == self.held:
+                continue
+            d = np.linalg.norm(geo.TARGETS - self.obj_pos[i], axis=1)
+            j = int(np.argmin(d))
+            if d[j] <= geo.OBJ_RADIUS:
+                facts.add(f"(at {o} {targs[j]})")
+        return frozenset(facts)
+
+
+@dataclass
+class PickPlaceProblem:
+    world: World
+    goal: dict[str, str]  # object -> target
+    seed: int | None = None
+
+    def goal_facts(self) -> tuple[str, ...]:
+        return tuple(f"(at {o} {t})" for o, t in sorted(self.goal.items()))
+
+
+def goal_satisfied(obj_pos: np.ndarray, goal: dict[str, str]) -> bool:
+    """Every object within its radius of its target (the paper's success test)."""
+    targs = target_names()
+    for o, t in goal.items():
+        if np.linalg.norm(obj_pos[int(o[3:])] - geo.TARGETS[targs.index(t)]) > geo.OBJ_RADIUS:
+            return False
+    return True
+
+
+def sample_problem(n_objects: int, seed: int) -> PickPlaceProblem:
+    """Objects in x in [-7, 7), y in [-6, 0), at least 2 apart; distinct random targets."""
+    check_object_count(n_objects)
+    rng = np.random.default_rng(seed)
+    pos: list[np.ndarray] = []
+    while len(pos) < n_objects:
+        p = np.array([rng.uniform(*geo.START_X), rng.uniform(*geo.START_Y)])
+        if all(np.linalg.norm(p - q) >= geo.MIN_OBJ_DIST for q in pos):
+            pos.append(p)
+    obj_pos = np.array(pos)
+    while True:
+        robot_xy = np.array([rng.uniform(*geo.ROBOT_START_X), rng.uniform(*geo.ROBOT_START_Y)])
+        if np.all(np.linalg.norm(obj_pos - robot_xy, axis=1) >= 1.5):
+            break
+    robot = np.array([robot_xy[0], robot_xy[1], np.pi / 2])
+    picks = rng.choice(geo.N_TARGETS, size=n_objects, replace=False)
+    goal = {o: target_names()[j] for o, j in zip(object_names(n_objects), picks)}
+    return PickPlaceProblem(World(robot, obj_pos), goal, seed)

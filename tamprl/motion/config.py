@@ -1,0 +1,32 @@
+"""Penalty-SQP settings (trajopt defaults, see DESIGN.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+# Chosen from tools/bench_qp.py on QPs captured from this project's own SCO (see README).
+DEFAULT_QP_SOLVER = "osqp"
+
+
+@dataclass
+class SCOConfig:
+    improve_ratio: float = 0.25
+    trust_shrink: float = 0.1
+    trust_expand: float = 1.5
+    min_trust_box: float = 1e-4
+    min_approx_improve: float = 1e-4
+    max_iter: int = 50  # convexifications, over all penalty rounds
+    constraint_tol: float = 1e-4
+    penalty_increase: float = 10.0
+    max_penalty_increases: int = 5
+    initial_penalty: float = 10.0
+    initial_trust_box: float = 0.1
+    max_trust_box: float = 2.0
+    qp_solver: str = DEFAULT_QP_SOLVER
+    # Inequality rows further than this from violation are left out of the QP (they
+    # cannot become active inside the trust region unless it is this large).
+    inactive_margin: float = 0.6
+    # Smoothness weight per state dimension (x, y, theta).
+    smooth_weights: tuple[float, ...] = (1.0, 1.0, 0.5)
+    # Weight of the rollout-deviation term (paper 3.3) when a reference is given.
+    deviation_weight: float = 1.0

@@ -1,0 +1,148 @@
+"""Plan-refine-expand (modular TAMP, Lozano-Perez & Kaelbling 2014 / paper section 2).
+
+FF proposes an action sequence; SCO refines it action by action (with a few
+randomized re-initializations). When an action cannot be refined, the violated
+constraints become fluents (an object obstructing the path) added to Phi, and the task
+planner replans from the refined prefix, cut back to the last state with an empty
+gripper. Everything is seeded, so the same problem and seed give the same plan.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tamprl.core.predicate import Violation
+from tamprl.motion.config import SCOConfig
+from tamprl.motion.sco import SCOSolver
+from tamprl.task.grounded import Unsolvable
+
+
+@dataclass
+class RefinedAction:
+    action: str
+    traj: np.ndarray  # (T, d) planned poses
+    iterations: int
+    time_s: float
+    attempts: int
+
+
+@dataclass
+class TAMPStats:
+    task_replans: int = 0  # replans after the first task plan
+    task_plan_s: float = 0.0
+    refine_s: float = 0.0
+    sco_iterations: int = 0
+    refinements: int = 0  # SCO solves, including failed attempts
+    failures: list[str] = field(default_factory=list)  # one line per failed refinement
+
+
+@dataclass
+class TAMPSolution:
+    solved: bool
+    steps: list[RefinedAction]
+    stats: TAMPStats
+    reason: str = ""  # why it is unsolved
+    final_world: object = None
+
+    @property
+    def actions(self) -> list[str]:
+        return [s.action for s in self.steps]
+
+
+@dataclass
+class TAMPConfig:
+    attempts: int = 4  # SCO initializations per action (first is deterministic)
+    max_replans: int = 8
+    time_budget_s: float = 60.0
+    sco: SCOConfig = field(default_factory=SCOConfig)
+
+
+class TAMPSolver:
+    """Solves a domain's problems; ``domain`` supplies grounding, SCO problems and the
+    translation of violated constraints into fluents, so this loop names no domain."""
+
+    def __init__(self, domain, planner, config: TAMPConfig | None = None):
+        self.domain = domain
+        self.planner = planner
+        self.config = config or TAMPConfig()
+        self.sco = SCOSolver(self.config.sco)
+
+    def refine(self, world, action: str, rng: np.random.Generator, stats: TAMPStats, reference=None, init=None):
+        """Refine one action from ``world``; returns (RefinedAction | None, violations)."""
+        start = time.perf_counter()
+        violations: list[Violation] = []
+        iterations = 0
+        for attempt in range(self.config.attempts):
+            problem = self.domain.motion_problem(world, action, rng, attempt)
+            if attempt == 0 and init is not None:
+                problem.init = np.array(init, dtype=np.float64)
+                problem.init[0] = world.robot
+            problem.reference = reference
+            result = self.sco.solve(problem)
+            stats.refinements += 1
+            iterations += result.iterations
+            if result.success:
+                elapsed = time.perf_counter() - start
+                stats.refine_s += elapsed
+                stats.sco_iterations += iterations
+                return RefinedAction(action, result.traj, iterations, elapsed, attempt + 1), []
+            violations = result.violations
+        stats.refine_s += time.perf_counter() - start
+        stats.sco_iterations += iterations
+        top = "; ".join(str(v) for v in violations[:3]) or result.message
+        stats.failures.append(f"{action}: {top}")
+        return None, violations
+
+    def solve(self, problem, seed: int = 0) -> TAMPSolution:
+        cfg = self.config
+        rng = np.random.default_rng(seed)
+        start = time.perf_counter()
+        stats = TAMPStats()
+        world = self.domain.initial_world(problem)
+        goal = problem.goal_facts()
+        extra: frozenset[str] = frozenset()  # fluents learned from failed refinements
+        prefix: list[tuple[RefinedAction, object, frozenset[str]]] = []  # (step, world before, extra before)
+        seen: set[tuple[frozenset[str], tuple[str, ...]]] = set()
+        for replan in range(cfg.max_replans + 1):
+            stats.task_replans = replan
+            t0 = time.perf_counter()
+            plan = self.planner.plan(self.domain.ground_task(world, extra, goal))
+            stats.task_plan_s += time.perf_counter() - t0
+            if isinstance(plan, Unsolvable):
+                return TAMPSolution(False, [p[0] for p in prefix], stats, f"task planner: {plan.reason}", world)
+            failed = False
+            for action in plan.actions:
+                if time.perf_counter() - start > cfg.time_budget_s:
+                    return TAMPSolution(
+                        False, [p[0] for p in prefix], stats, f"time budget {cfg.time_budget_s:g}s spent", world
+                    )
+                step, violations = self.refine(world, action, rng, stats)
+                if step is None:
+                    new = self.domain.failure_fluents(action, violations)
+                    # Back up to the last state with an empty gripper, the replan's start.
+                    while prefix and not self.domain.is_stable(world):
+                        _, world, extra = prefix.pop()
+                    key = (extra | new, tuple(a for a in plan.actions))
+                    if not new or key in seen:
+                        return TAMPSolution(
+                            False,
+                            [p[0] for p in prefix],
+                            stats,
+                            f"could not refine {action}: {stats.failures[-1]}",
+                            world,
+                        )
+                    seen.add(key)
+                    extra = extra | new
+                    failed = True
+                    break
+                prefix.append((step, world, extra))
+                extra = self.domain.cleared_fluents(action, extra)
+                world = self.domain.apply(world, action, step.traj)
+            if not failed:
+                return TAMPSolution(True, [p[0] for p in prefix], stats, "", world)
+        return TAMPSolution(
+            False, [p[0] for p in prefix], stats, f"replan budget {cfg.max_replans} spent", world
+        )

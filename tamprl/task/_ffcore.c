@@ -1,0 +1,834 @@
+/*
+ * _ffcore: the hot path of the FF planner (h_FF, helpful actions, enforced hill-climbing,
+ * greedy best-first search) over a grounded STRIPS task given as int arrays.
+ *
+ * Why C: see tamprl/task/ff.py. In short, FF evaluates hundreds to thousands of states on
+ * 20-block blocksworld and a Python h_FF costs ~1 ms each there, against a 50 ms budget;
+ * no installed library offers an in-process h_FF on our grounded form. This file
+ * implements exactly the algorithm of ff.py's pure-Python engine (same tie-breaking), and
+ * the tests check that both engines return identical plans.
+ *
+ * Interface (one function):
+ *   plan(n_facts, pre_off, pre, neg_off, neg, add_off, add, del_off, del,
+ *        init, goal_pos, goal_neg, mode)
+ *     all array arguments are buffers of C int (array('i')); *_off are CSR offsets
+ *     (n_ops + 1 entries). mode: 0 = EHC then GBFS, 1 = GBFS only, 2 = EHC only.
+ *   -> (status, [op indices], expanded, evaluated, search)
+ *     status 0 solved, 1 initial state relaxed dead end, 2 GBFS exhausted the space,
+ *     3 EHC failed (mode 2), 4 out of memory; search 1 = EHC, 2 = GBFS.
+ * The GIL is released during the search.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef uint64_t word;
+
+#define MAX_AGENDA_GOALS 256
+
+typedef struct {
+    int nf, no, W;
+    const int *pre_off, *pre, *neg_off, *neg, *add_off, *add, *del_off, *del;
+    int *pre_of_off, *pre_of, *add_of_off, *add_of;
+    int *zero_pre, n_zero;
+    const int *goal, *gneg;
+    int ng, ngn;
+    unsigned char *is_goal;
+    /* scratch */
+    int *level, *op_level, *count, *diff, *ops_now, *next, *mark, *ghead, *gnext, *tmp;
+    unsigned char *in_g, *g1;
+    long evaluated, expanded;
+} Task;
+
+#define TEST(s, f) (((s)[(f) >> 6] >> ((f) & 63)) & 1)
+#define SET(s, f) ((s)[(f) >> 6] |= ((word)1) << ((f) & 63))
+#define CLR(s, f) ((s)[(f) >> 6] &= ~(((word)1) << ((f) & 63)))
+
+static int applicable(const Task *t, const word *s, int o) {
+    for (int k = t->pre_off[o]; k < t->pre_off[o + 1]; k++)
+        if (!TEST(s, t->pre[k])) return 0;
+    for (int k = t->neg_off[o]; k < t->neg_off[o + 1]; k++)
+        if (TEST(s, t->neg[k])) return 0;
+    return 1;
+}
+
+static void apply_op(const Task *t, const word *s, int o, word *out) {
+    memcpy(out, s, sizeof(word) * t->W);
+    for (int k = t->del_off[o]; k < t->del_off[o + 1]; k++) CLR(out, t->del[k]);
+    for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) SET(out, t->add[k]);
+}
+
+static int cmp_int(const void *a, const void *b) {
+    int x = *(const int *)a, y = *(const int *)b;
+    return (x > y) - (x < y);
+}
+
+/* h_FF of state s; returns -1 for a relaxed dead end. If helpful != NULL, writes the
+   helpful operators (index order) and their number to *n_helpful. */
+static int hff(Task *t, const word *s, int *helpful, int *n_helpful, int via) {
+    int nf = t->nf, no = t->no;
+    int *level = t->level, *op_level = t->op_level, *count = t->count, *diff = t->diff;
+    int *ops_now = t->ops_now, *next = t->next;
+    t->evaluated++;
+    if (n_helpful) *n_helpful = 0;
+    for (int f = 0; f < nf; f++) level[f] = TEST(s, f) ? 0 : -1;
+    for (int o = 0; o < no; o++) {
+        count[o] = t->pre_off[o + 1] - t->pre_off[o];
+        op_level[o] = -1;
+    }
+    int goals_left = 0;
+    for (int i = 0; i < t->ng; i++)
+        if (level[t->goal[i]] != 0) goals_left++;
+    int n_ops = 0;
+    for (int i = 0; i < t->n_zero; i++) ops_now[n_ops++] = t->zero_pre[i];
+    for (int f = 0; f < nf; f++) {
+        if (level[f] != 0) continue;
+        for (int k = t->pre_of_off[f]; k < t->pre_of_off[f + 1]; k++) {
+            int o = t->pre_of[k];
+            if (--count[o] == 0) ops_now[n_ops++] = o;
+        }
+    }
+    int lvl = 0;
+    while (goals_left > 0) {
+        if (n_ops == 0) return -1;
+        int n_next = 0;
+        for (int i = 0; i < n_ops; i++) {
+            int o = ops_now[i];
+            op_level[o] = lvl;
+            int d = 0;
+            for (int k = t->pre_off[o]; k < t->pre_off[o + 1]; k++) d += level[t->pre[k]];
+            diff[o] = d;
+            for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) {
+                int a = t->add[k];
+                if (level[a] < 0) {
+                    level[a] = lvl + 1;
+                    next[n_next++] = a;
+                    if (t->is_goal[a]) goals_left--;
+                }
+            }
+        }
+        lvl++;
+        n_ops = 0;
+        for (int i = 0; i < n_next; i++) {
+            int f = next[i];
+            for (int k = t->pre_of_off[f]; k < t->pre_of_off[f + 1]; k++) {
+                int o = t->pre_of[k];
+                if (--count[o] == 0) ops_now[n_ops++] = o;
+            }
+        }
+    }
+    /* relaxed plan extraction */
+    int m = 0;
+    for (int i = 0; i < t->ng; i++)
+        if (level[t->goal[i]] > m) m = level[t->goal[i]];
+    int *ghead = t->ghead, *gnext = t->gnext, *mark = t->mark, *tmp = t->tmp;
+    unsigned char *in_g = t->in_g;
+    for (int i = 0; i <= m; i++) ghead[i] = -1;
+    memset(in_g, 0, nf);
+    memset(mark, 0, sizeof(int) * nf);
+    for (int i = 0; i < t->ng; i++) {
+        int g = t->goal[i];
+        if (level[g] > 0 && !in_g[g]) {
+            in_g[g] = 1;
+            gnext[g] = ghead[level[g]];
+            ghead[level[g]] = g;
+        }
+    }
+    int h = 0;
+    for (int i = m; i >= 1; i--) {
+        int n = 0;
+        for (int g = ghead[i]; g >= 0; g = gnext[g]) tmp[n++] = g;
+        qsort(tmp, n, sizeof(int), cmp_int);
+        for (int j = 0; j < n; j++) {
+            int g = tmp[j];
+            if (mark[g] == i || mark[g] == i + 1) continue;
+            int best = -1, best_d = 0;
+            for (int k = t->add_of_off[g]; k < t->add_of_off[g + 1]; k++) {
+                int o = t->add_of[k];
+                if (op_level[o] == i - 1 && (best < 0 || diff[o] < best_d)) {
+                    best = o;
+                    best_d = diff[o];
+                }
+            }
+            h++;
+            for (int k = t->pre_off[best]; k < t->pre_off[best + 1]; k++) {
+                int p = t->pre[k];
+                if (level[p] != 0 && mark[p] != i && !in_g[p]) {
+                    in_g[p] = 1;
+                    gnext[p] = ghead[level[p]];
+                    ghead[level[p]] = p;
+                }
+            }
+            for (int k = t->add_off[best]; k < t->add_off[best + 1]; k++) mark[t->add[k]] = i;
+            if (via >= 0) { /* added goal deletion */
+                for (int k = t->del_off[best]; k < t->del_off[best + 1]; k++) {
+                    int f = t->del[k];
+                    if (!t->is_goal[f]) continue;
+                    for (int q = t->add_off[via]; q < t->add_off[via + 1]; q++)
+                        if (t->add[q] == f) return -2;
+                }
+            }
+        }
+    }
+    int violated = 0;
+    for (int i = 0; i < t->ngn; i++)
+        if (TEST(s, t->gneg[i])) violated++;
+    h += violated;
+    if (helpful && h > 0) {
+        unsigned char *g1 = t->g1;
+        memset(g1, 0, nf);
+        if (m >= 1)
+            for (int g = ghead[1]; g >= 0; g = gnext[g]) g1[g] = 1;
+        int nh = 0;
+        for (int o = 0; o < no; o++) {
+            if (!applicable(t, s, o)) continue;
+            int ok = 0;
+            for (int k = t->add_off[o]; k < t->add_off[o + 1] && !ok; k++)
+                if (g1[t->add[k]]) ok = 1;
+            if (!ok && violated) {
+                for (int k = t->del_off[o]; k < t->del_off[o + 1] && !ok; k++) {
+                    int f = t->del[k];
+                    if (TEST(s, f))
+                        for (int q = 0; q < t->ngn; q++)
+                            if (t->gneg[q] == f) { ok = 1; break; }
+                }
+            }
+            if (ok) helpful[nh++] = o;
+        }
+        *n_helpful = nh;
+    }
+    return h;
+}
+
+/* ---------------------------------------------------------------- state set */
+
+typedef struct {
+    int W;
+    word *pool;
+    int *parent, *op;
+    long n, cap;
+    int *table;
+    long tcap; /* power of two */
+} StateSet;
+
+static uint64_t hash_state(const word *s, int W) {
+    uint64_t h = 0x9E3779B97F4A7C15ULL;
+    for (int i = 0; i < W; i++) {
+        h ^= s[i] + 0x9E3779B97F4A7C15ULL + (h << 6) + (h >> 2);
+        h *= 0xBF58476D1CE4E5B9ULL;
+        h ^= h >> 31;
+    }
+    return h;
+}
+
+static int ss_init(StateSet *ss, int W) {
+    ss->W = W;
+    ss->n = 0;
+    ss->cap = 1024;
+    ss->tcap = 2048;
+    ss->pool = malloc(sizeof(word) * W * ss->cap);
+    ss->parent = malloc(sizeof(int) * ss->cap);
+    ss->op = malloc(sizeof(int) * ss->cap);
+    ss->table = malloc(sizeof(int) * ss->tcap);
+    if (!ss->pool || !ss->parent || !ss->op || !ss->table) return -1;
+    memset(ss->table, 0xff, sizeof(int) * ss->tcap);
+    return 0;
+}
+
+static void ss_clear(StateSet *ss) {
+    ss->n = 0;
+    memset(ss->table, 0xff, sizeof(int) * ss->tcap);
+}
+
+static void ss_free(StateSet *ss) {
+    free(ss->pool);
+    free(ss->parent);
+    free(ss->op);
+    free(ss->table);
+}
+
+static long ss_find_slot(const StateSet *ss, const word *s) {
+    long mask = ss->tcap - 1;
+    long i = (long)(hash_state(s, ss->W) & (uint64_t)mask);
+    while (ss->table[i] >= 0) {
+        if (memcmp(ss->pool + (long)ss->table[i] * ss->W, s, sizeof(word) * ss->W) == 0) return i;
+        i = (i + 1) & mask;
+    }
+    return i;
+}
+
+/* Insert s; returns its index, or -1 if it was present, -2 on out of memory. */
+static long ss_insert(StateSet *ss, const word *s, int parent, int op) {
+    long slot = ss_find_slot(ss, s);
+    if (ss->table[slot] >= 0) return -1;
+    if (ss->n >= ss->cap) {
+        long nc = ss->cap * 2;
+        word *p = realloc(ss->pool, sizeof(word) * ss->W * nc);
+        if (!p) return -2;
+        ss->pool = p;
+        int *a = realloc(ss->parent, sizeof(int) * nc);
+        if (!a) return -2;
+        ss->parent = a;
+        int *b = realloc(ss->op, sizeof(int) * nc);
+        if (!b) return -2;
+        ss->op = b;
+        ss->cap = nc;
+    }
+    long idx = ss->n++;
+    memcpy(ss->pool + idx * ss->W, s, sizeof(word) * ss->W);
+    ss->parent[idx] = parent;
+    ss->op[idx] = op;
+    ss->table[slot] = (int)idx;
+    if (ss->n * 2 > ss->tcap) {
+        long ntc = ss->tcap * 2;
+        int *nt = malloc(sizeof(int) * ntc);
+        if (!nt) return -2;
+        memset(nt, 0xff, sizeof(int) * ntc);
+        free(ss->table);
+        ss->table = nt;
+        ss->tcap = ntc;
+        for (long j = 0; j < ss->n; j++) ss->table[ss_find_slot(ss, ss->pool + j * ss->W)] = (int)j;
+    }
+    return idx;
+}
+
+/* ---------------------------------------------------------------- int vector */
+
+typedef struct { int *a; long n, cap; } IVec;
+
+static int iv_push(IVec *v, int x) {
+    if (v->n >= v->cap) {
+        long nc = v->cap ? v->cap * 2 : 256;
+        int *p = realloc(v->a, sizeof(int) * nc);
+        if (!p) return -1;
+        v->a = p;
+        v->cap = nc;
+    }
+    v->a[v->n++] = x;
+    return 0;
+}
+
+/* ---------------------------------------------------------------- searches */
+
+/* EHC. Returns 0 solved (plan in *plan), 3 failed, 4 OOM. */
+static int ehc(Task *t, word *init, int h0, IVec *plan) {
+    int W = t->W, rc = 4;
+    StateSet ss;
+    IVec queue = {0}, hoff = {0}, hbuf = {0}, seg = {0};
+    int *helpful = malloc(sizeof(int) * (t->no + 1));
+    word *succ = malloc(sizeof(word) * W);
+    word *cur = malloc(sizeof(word) * W);
+    if (ss_init(&ss, W) || !helpful || !succ || !cur) goto done;
+    memcpy(cur, init, sizeof(word) * W);
+    int hs = h0;
+    while (hs > 0) {
+        ss_clear(&ss);
+        queue.n = hoff.n = hbuf.n = 0;
+        int nh;
+        /* helpful actions of the current state (recomputed: cheap, keeps code simple) */
+        t->evaluated--; /* this evaluation repeats one already counted */
+        hff(t, cur, helpful, &nh, -1);
+        if (ss_insert(&ss, cur, -1, -1) < 0) goto done;
+        if (iv_push(&queue, 0) || iv_push(&hoff, 0)) goto done;
+        for (int i = 0; i < nh; i++) if (iv_push(&hbuf, helpful[i])) goto done;
+        if (iv_push(&hoff, (int)hbuf.n)) goto done;
+        long found = -1;
+        int hfound = 0;
+        long qi = 0;
+        while (qi < queue.n && found < 0) {
+            int u = queue.a[qi];
+            int hb = hoff.a[2 * qi], he = hoff.a[2 * qi + 1];
+            qi++;
+            t->expanded++;
+            for (int k = hb; k < he; k++) {
+                int o = hbuf.a[k];
+                apply_op(t, ss.pool + (long)u * W, o, succ);
+                long v = ss_insert(&ss, succ, u, o);
+                if (v == -1) continue;
+                if (v == -2) goto done;
+                int hv = hff(t, succ, helpful, &nh, o);
+                if (hv < 0) continue;
+                if (hv < hs) {
+                    found = v;
+                    hfound = hv;
+                    break;
+                }
+                if (iv_push(&queue, (int)v) || iv_push(&hoff, (int)hbuf.n)) goto done;
+                for (int i = 0; i < nh; i++) if (iv_push(&hbuf, helpful[i])) goto done;
+                if (iv_push(&hoff, (int)hbuf.n)) goto done;
+            }
+        }
+        if (found < 0) { rc = 3; goto done; }
+        seg.n = 0;
+        for (long x = found; ss.parent[x] >= 0; x = ss.parent[x])
+            if (iv_push(&seg, ss.op[x])) goto done;
+        for (long i = seg.n - 1; i >= 0; i--) if (iv_push(plan, seg.a[i])) goto done;
+        memcpy(cur, ss.pool + found * W, sizeof(word) * W);
+        hs = hfound;
+    }
+    memcpy(init, cur, sizeof(word) * W);
+    rc = 0;
+done:
+    ss_free(&ss);
+    free(queue.a); free(hoff.a); free(hbuf.a); free(seg.a);
+    free(helpful); free(succ); free(cur);
+    return rc;
+}
+
+typedef struct { int h; int seq; int idx; } HeapItem;
+
+static int heap_less(const HeapItem *a, const HeapItem *b) {
+    return a->h < b->h || (a->h == b->h && a->seq < b->seq);
+}
+
+/* GBFS. Returns 0 solved, 2 exhausted, 4 OOM. */
+static int gbfs(Task *t, const word *init, int h0, IVec *plan) {
+    int W = t->W, rc = 4;
+    StateSet ss;
+    HeapItem *heap = NULL;
+    long hn = 0, hcap = 1024;
+    IVec seg = {0};
+    word *succ = malloc(sizeof(word) * W);
+    heap = malloc(sizeof(HeapItem) * hcap);
+    if (ss_init(&ss, W) || !succ || !heap) goto done;
+    if (ss_insert(&ss, init, -1, -1) < 0) goto done;
+    heap[hn++] = (HeapItem){h0, 0, 0};
+    int seq = 1;
+    while (hn > 0) {
+        HeapItem top = heap[0];
+        heap[0] = heap[--hn];
+        for (long i = 0;;) { /* sift down */
+            long l = 2 * i + 1, r = l + 1, s = i;
+            if (l < hn && heap_less(&heap[l], &heap[s])) s = l;
+            if (r < hn && heap_less(&heap[r], &heap[s])) s = r;
+            if (s == i) break;
+            HeapItem tmp = heap[i]; heap[i] = heap[s]; heap[s] = tmp;
+            i = s;
+        }
+        int u = top.idx;
+        t->expanded++;
+        for (int o = 0; o < t->no; o++) {
+            if (!applicable(t, ss.pool + (long)u * W, o)) continue;
+            apply_op(t, ss.pool + (long)u * W, o, succ);
+            long v = ss_insert(&ss, succ, u, o);
+            if (v == -1) continue;
+            if (v == -2) goto done;
+            int hv = hff(t, succ, NULL, NULL, -1);
+            if (hv < 0) continue;
+            if (hv == 0) {
+                for (long x = v; ss.parent[x] >= 0; x = ss.parent[x])
+                    if (iv_push(&seg, ss.op[x])) goto done;
+                for (long i = seg.n - 1; i >= 0; i--) if (iv_push(plan, seg.a[i])) goto done;
+                rc = 0;
+                goto done;
+            }
+            if (hn >= hcap) {
+                hcap *= 2;
+                HeapItem *nh = realloc(heap, sizeof(HeapItem) * hcap);
+                if (!nh) goto done;
+                heap = nh;
+            }
+            long i = hn++;
+            heap[i] = (HeapItem){hv, seq++, (int)v};
+            while (i > 0) { /* sift up */
+                long p = (i - 1) / 2;
+                if (!heap_less(&heap[i], &heap[p])) break;
+                HeapItem tmp = heap[i]; heap[i] = heap[p]; heap[p] = tmp;
+                i = p;
+            }
+        }
+    }
+    rc = 2;
+done:
+    ss_free(&ss);
+    free(heap); free(seg.a); free(succ);
+    return rc;
+}
+
+
+/* ---------------------------------------------------------------- goal agenda */
+
+/* h^2 pair reachability from s0 (negative preconditions ignored): on return R[f] (W words)
+   holds the facts g such that the pair {f, g} may be true together; g not in R[f] means
+   f and g are mutex. The least fixpoint is computed semi-naively (an operator is only
+   reprocessed when the set of facts compatible with all its preconditions grew). */
+static word *pair_reach(Task *t, const word *s0) {
+    int nf = t->nf, no = t->no, W = t->W;
+    word *R = calloc((size_t)nf * W, sizeof(word));
+    word *last = calloc((size_t)no * W, sizeof(word));
+    unsigned char *applied = calloc(no + 1, 1);
+    word *ro = malloc(sizeof(word) * W), *delta = malloc(sizeof(word) * W);
+    word *addm = malloc(sizeof(word) * W), *delm = malloc(sizeof(word) * W);
+    word *diag = malloc(sizeof(word) * W);
+    if (!R || !last || !applied || !ro || !delta || !addm || !delm || !diag) {
+        free(R); R = NULL;
+        goto out;
+    }
+    for (int f = 0; f < nf; f++)
+        if (TEST(s0, f)) memcpy(R + (size_t)f * W, s0, sizeof(word) * W);
+    int changed = 1;
+    while (changed) {
+        changed = 0;
+        for (int o = 0; o < no; o++) {
+            int pb = t->pre_off[o], pe = t->pre_off[o + 1];
+            if (pb == pe) {
+                memset(diag, 0, sizeof(word) * W);
+                for (int f = 0; f < nf; f++)
+                    if (TEST(R + (size_t)f * W, f)) SET(diag, f);
+                memcpy(ro, diag, sizeof(word) * W);
+            } else {
+                memcpy(ro, R + (size_t)t->pre[pb] * W, sizeof(word) * W);
+                for (int k = pb + 1; k < pe; k++) {
+                    const word *r = R + (size_t)t->pre[k] * W;
+                    for (int w = 0; w < W; w++) ro[w] &= r[w];
+                }
+                int ok = 1;
+                for (int k = pb; k < pe && ok; k++)
+                    if (!TEST(ro, t->pre[k])) ok = 0;
+                if (!ok) continue;
+            }
+            word *lo = last + (size_t)o * W;
+            int grew = !applied[o];
+            for (int w = 0; w < W; w++) {
+                delta[w] = ro[w] & ~lo[w];
+                if (delta[w]) grew = 1;
+            }
+            if (!grew) continue;
+            applied[o] = 1;
+            memcpy(lo, ro, sizeof(word) * W);
+            memset(addm, 0, sizeof(word) * W);
+            memset(delm, 0, sizeof(word) * W);
+            for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) SET(addm, t->add[k]);
+            for (int k = t->del_off[o]; k < t->del_off[o + 1]; k++) SET(delm, t->del[k]);
+            for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) {
+                word *ra = R + (size_t)t->add[k] * W;
+                for (int w = 0; w < W; w++) {
+                    word nw = ra[w] | (ro[w] & ~delm[w]) | addm[w];
+                    if (nw != ra[w]) { ra[w] = nw; changed = 1; }
+                }
+            }
+            /* symmetric half: facts that stay true gain the added facts */
+            for (int w = 0; w < W; w++) {
+                word bits = ro[w] & ~delm[w];
+                while (bits) {
+                    int b = __builtin_ctzll(bits);
+                    bits &= bits - 1;
+                    int r = w * 64 + b;
+                    word *rr = R + (size_t)r * W;
+                    for (int v = 0; v < W; v++) {
+                        word nw = rr[v] | addm[v];
+                        if (nw != rr[v]) { rr[v] = nw; changed = 1; }
+                    }
+                }
+            }
+        }
+    }
+out:
+    free(last); free(applied); free(ro); free(delta); free(addm); free(delm); free(diag);
+    return R;
+}
+
+/* Is fact b reachable (delete relaxation) from the fact set S using only operators that do
+   not delete fact a? Uses t->count / t->level / t->next as scratch. */
+static int reachable_without(Task *t, const word *S, int b, int a) {
+    int nf = t->nf, no = t->no;
+    int *count = t->count, *queue = t->next, *reached = t->level;
+    int qn = 0;
+    for (int f = 0; f < nf; f++) {
+        reached[f] = TEST(S, f) ? 1 : 0;
+        if (reached[f]) queue[qn++] = f;
+    }
+    if (reached[b]) return 1;
+    for (int o = 0; o < no; o++) {
+        count[o] = t->pre_off[o + 1] - t->pre_off[o];
+        for (int k = t->del_off[o]; k < t->del_off[o + 1]; k++)
+            if (t->del[k] == a) { count[o] = -1; break; }
+    }
+    /* operators with no preconditions fire first */
+    for (int pass = 0; pass < 2; pass++) {
+        for (int qi = 0; qi <= qn; qi++) {
+            int *lst, ln;
+            int zero_buf[1];
+            (void)zero_buf;
+            if (pass == 0) {
+                if (qi > 0) break;
+                lst = t->zero_pre; ln = t->n_zero;
+            } else {
+                if (qi == qn) break;
+                int f = queue[qi];
+                lst = t->pre_of + t->pre_of_off[f];
+                ln = t->pre_of_off[f + 1] - t->pre_of_off[f];
+            }
+            for (int i = 0; i < ln; i++) {
+                int o = lst[i];
+                if (count[o] < 0) continue;
+                if (pass == 1 && --count[o] != 0) continue;
+                if (pass == 0 && count[o] != 0) continue;
+                count[o] = -1;
+                for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) {
+                    int g = t->add[k];
+                    if (!reached[g]) {
+                        if (g == b) return 1;
+                        reached[g] = 1;
+                        queue[qn++] = g;
+                    }
+                }
+            }
+        }
+    }
+    return 0;
+}
+
+/* Goal agenda (Koehler & Hoffmann 2000, as in FF): goal B is ordered before goal A when B
+   cannot be reached, under the delete relaxation and without deleting A, from the facts
+   not known to be false when A has just been achieved (F_A: facts mutex with A plus the
+   common deletes of A's achievers), B removed. rank[i] = number of goals strictly before
+   goal i in the transitive closure; stages are the distinct ranks, ascending. Writes
+   rank[0..ng). Returns 0, or -1 on out of memory. */
+static int goal_agenda(Task *t, const word *s0, int *rank) {
+    int ng = t->ng, W = t->W, nf = t->nf;
+    word *R = pair_reach(t, s0);
+    if (!R) return -1;
+    unsigned char *before = calloc((size_t)ng * ng + 1, 1);
+    word *S = malloc(sizeof(word) * W), *common = malloc(sizeof(word) * W);
+    word *diag = calloc(W, sizeof(word));
+    if (!before || !S || !common || !diag) {
+        free(R); free(before); free(S); free(common); free(diag);
+        return -1;
+    }
+    for (int f = 0; f < nf; f++)
+        if (TEST(R + (size_t)f * W, f)) SET(diag, f);
+    for (int i = 0; i < ng; i++) {
+        int a = t->goal[i];
+        /* common deletes of A's achievers (minus A) */
+        int any = 0;
+        for (int w = 0; w < W; w++) common[w] = 0;
+        for (int k = t->add_of_off[a]; k < t->add_of_off[a + 1]; k++) {
+            int o = t->add_of[k];
+            word dm[W];
+            memset(dm, 0, sizeof(word) * W);
+            for (int q = t->del_off[o]; q < t->del_off[o + 1]; q++) SET(dm, t->del[q]);
+            for (int w = 0; w < W; w++) common[w] = any ? (common[w] & dm[w]) : dm[w];
+            any = 1;
+        }
+        const word *ra = R + (size_t)a * W;
+        for (int w = 0; w < W; w++) S[w] = diag[w] & ra[w] & ~common[w];
+        SET(S, a);
+        for (int j = 0; j < ng; j++) {
+            if (j == i) continue;
+            int b = t->goal[j];
+            int had = TEST(S, b);
+            CLR(S, b);
+            if (!reachable_without(t, S, b, a)) before[(size_t)j * ng + i] = 1;
+            if (had) SET(S, b);
+        }
+    }
+    /* transitive closure (Warshall) */
+    for (int k = 0; k < ng; k++)
+        for (int i = 0; i < ng; i++)
+            if (before[(size_t)i * ng + k])
+                for (int j = 0; j < ng; j++)
+                    if (before[(size_t)k * ng + j]) before[(size_t)i * ng + j] = 1;
+    for (int i = 0; i < ng; i++) {
+        int r = 0;
+        for (int j = 0; j < ng; j++)
+            if (j != i && before[(size_t)j * ng + i] && !before[(size_t)i * ng + j]) r++;
+        rank[i] = r;
+    }
+    free(R); free(before); free(S); free(common); free(diag);
+    return 0;
+}
+
+/* ---------------------------------------------------------------- setup + Python glue */
+
+static int build_index(int nf, int no, const int *off, const int *idx, int **out_off, int **out) {
+    int *o_off = calloc(nf + 1, sizeof(int));
+    int *o = malloc(sizeof(int) * (off[no] + 1));
+    int *fill = calloc(nf + 1, sizeof(int));
+    if (!o_off || !o || !fill) { free(o_off); free(o); free(fill); return -1; }
+    for (int k = 0; k < off[no]; k++) o_off[idx[k] + 1]++;
+    for (int f = 0; f < nf; f++) o_off[f + 1] += o_off[f];
+    for (int op = 0; op < no; op++) /* increasing op order within each fact */
+        for (int k = off[op]; k < off[op + 1]; k++) {
+            int f = idx[k];
+            o[o_off[f] + fill[f]++] = op;
+        }
+    free(fill);
+    *out_off = o_off;
+    *out = o;
+    return 0;
+}
+
+static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan, int *search) {
+    int nf = t->nf, no = t->no, W = t->W;
+    int rc = 4;
+    word *s0 = calloc(W, sizeof(word));
+    t->is_goal = calloc(nf + 1, 1);
+    t->level = malloc(sizeof(int) * (nf + 1));
+    t->mark = malloc(sizeof(int) * (nf + 1));
+    t->gnext = malloc(sizeof(int) * (nf + 1));
+    t->ghead = malloc(sizeof(int) * (nf + 2));
+    t->next = malloc(sizeof(int) * (nf + 1));
+    t->tmp = malloc(sizeof(int) * (nf + 1));
+    t->in_g = malloc(nf + 1);
+    t->g1 = malloc(nf + 1);
+    t->op_level = malloc(sizeof(int) * (no + 1));
+    t->count = malloc(sizeof(int) * (no + 1));
+    t->diff = malloc(sizeof(int) * (no + 1));
+    t->ops_now = malloc(sizeof(int) * (no + 1));
+    t->zero_pre = malloc(sizeof(int) * (no + 1));
+    t->pre_of_off = t->pre_of = t->add_of_off = t->add_of = NULL;
+    if (!s0 || !t->is_goal || !t->level || !t->mark || !t->gnext || !t->ghead || !t->next ||
+        !t->tmp || !t->in_g || !t->g1 || !t->op_level || !t->count || !t->diff ||
+        !t->ops_now || !t->zero_pre)
+        goto done;
+    if (build_index(nf, no, t->pre_off, t->pre, &t->pre_of_off, &t->pre_of)) goto done;
+    if (build_index(nf, no, t->add_off, t->add, &t->add_of_off, &t->add_of)) goto done;
+    t->n_zero = 0;
+    for (int o = 0; o < no; o++)
+        if (t->pre_off[o + 1] == t->pre_off[o]) t->zero_pre[t->n_zero++] = o;
+    for (int i = 0; i < t->ng; i++) t->is_goal[t->goal[i]] = 1;
+    for (int i = 0; i < n_init; i++) SET(s0, init[i]);
+    *search = 0;
+    int h0 = hff(t, s0, NULL, NULL, -1);
+    if (h0 < 0) { rc = 1; goto done; }
+    if (h0 == 0) { rc = 0; *search = 1; goto done; }
+    if (mode != 1) {
+        *search = 1;
+        /* EHC through the goal agenda: stage k pursues the goals of rank <= k-th rank */
+        const int *full_goal = t->goal;
+        int full_ng = t->ng, full_ngn = t->ngn;
+        int *rank = malloc(sizeof(int) * (full_ng + 1));
+        int *sub = malloc(sizeof(int) * (full_ng + 1));
+        word *cur = malloc(sizeof(word) * W);
+        if (!rank || !sub || !cur) { free(rank); free(sub); free(cur); goto done; }
+        memcpy(cur, s0, sizeof(word) * W);
+        if (full_ng > MAX_AGENDA_GOALS || goal_agenda(t, s0, rank))
+            for (int i = 0; i < full_ng; i++) rank[i] = 0;
+        int r = -1;
+        rc = 0;
+        for (;;) {
+            int nr = -1; /* next distinct rank */
+            for (int i = 0; i < full_ng; i++)
+                if (rank[i] > r && (nr < 0 || rank[i] < nr)) nr = rank[i];
+            int last_stage = nr < 0;
+            if (last_stage) {
+                t->goal = full_goal; t->ng = full_ng; t->ngn = full_ngn;
+            } else {
+                int n = 0;
+                for (int i = 0; i < full_ng; i++) if (rank[i] <= nr) sub[n++] = full_goal[i];
+                t->goal = sub; t->ng = n; t->ngn = 0;
+                int more = 0;
+                for (int i = 0; i < full_ng; i++) if (rank[i] > nr) more = 1;
+                if (!more) { last_stage = 1; t->ngn = full_ngn; }
+            }
+            memset(t->is_goal, 0, nf);
+            for (int i = 0; i < t->ng; i++) t->is_goal[t->goal[i]] = 1;
+            int hs = hff(t, cur, NULL, NULL, -1);
+            if (hs < 0) rc = 3;
+            else if (hs > 0) rc = ehc(t, cur, hs, plan);
+            if (rc != 0 || last_stage) break;
+            r = nr;
+        }
+        t->goal = full_goal; t->ng = full_ng; t->ngn = full_ngn;
+        memset(t->is_goal, 0, nf);
+        for (int i = 0; i < t->ng; i++) t->is_goal[t->goal[i]] = 1;
+        free(rank); free(sub); free(cur);
+        if (rc == 0 || rc == 4 || mode == 2) goto done;
+        plan->n = 0;
+    }
+    *search = 2;
+    rc = gbfs(t, s0, h0, plan);
+done:
+    free(s0);
+    free(t->is_goal); free(t->level); free(t->mark); free(t->gnext); free(t->ghead);
+    free(t->next); free(t->tmp); free(t->in_g); free(t->g1); free(t->op_level);
+    free(t->count); free(t->diff); free(t->ops_now); free(t->zero_pre);
+    free(t->pre_of_off); free(t->pre_of); free(t->add_of_off); free(t->add_of);
+    return rc;
+}
+
+static int check_buf(Py_buffer *b, const char *name, Py_ssize_t min_len) {
+    if (b->itemsize != sizeof(int) || b->len % sizeof(int) != 0) {
+        PyErr_Format(PyExc_TypeError, "%s: expected an array('i') buffer", name);
+        return -1;
+    }
+    if ((Py_ssize_t)(b->len / sizeof(int)) < min_len) {
+        PyErr_Format(PyExc_ValueError, "%s: too short", name);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *py_plan(PyObject *self, PyObject *args) {
+    int nf, mode;
+    Py_buffer b[11];
+    memset(b, 0, sizeof(b));
+    if (!PyArg_ParseTuple(args, "iy*y*y*y*y*y*y*y*y*y*y*i", &nf, &b[0], &b[1], &b[2], &b[3],
+                          &b[4], &b[5], &b[6], &b[7], &b[8], &b[9], &b[10], &mode))
+        return NULL;
+    PyObject *result = NULL;
+    const char *names[11] = {"pre_off", "pre", "neg_off", "neg", "add_off", "add",
+                             "del_off", "del", "init", "goal_pos", "goal_neg"};
+    for (int i = 0; i < 11; i++)
+        if (check_buf(&b[i], names[i], i % 2 == 0 && i < 8 ? 1 : 0)) goto out;
+    Task t;
+    memset(&t, 0, sizeof(t));
+    t.nf = nf;
+    t.no = (int)(b[0].len / sizeof(int)) - 1;
+    t.W = nf / 64 + 1;
+    t.pre_off = b[0].buf; t.pre = b[1].buf; t.neg_off = b[2].buf; t.neg = b[3].buf;
+    t.add_off = b[4].buf; t.add = b[5].buf; t.del_off = b[6].buf; t.del = b[7].buf;
+    t.goal = b[9].buf; t.ng = (int)(b[9].len / sizeof(int));
+    t.gneg = b[10].buf; t.ngn = (int)(b[10].len / sizeof(int));
+    const int *offs[4] = {t.pre_off, t.neg_off, t.add_off, t.del_off};
+    const int *idxs[4] = {t.pre, t.neg, t.add, t.del};
+    for (int j = 0; j < 4; j++) {
+        if ((b[2 * j].len / sizeof(int)) != (size_t)t.no + 1 || offs[j][0] != 0 ||
+            (size_t)offs[j][t.no] != b[2 * j + 1].len / sizeof(int)) {
+            PyErr_Format(PyExc_ValueError, "%s: inconsistent CSR offsets", names[2 * j]);
+            goto out;
+        }
+        for (int k = 0; k < offs[j][t.no]; k++)
+            if (idxs[j][k] < 0 || idxs[j][k] >= nf) {
+                PyErr_Format(PyExc_ValueError, "%s: fact index out of range", names[2 * j + 1]);
+                goto out;
+            }
+    }
+    for (int j = 8; j < 11; j++)
+        for (Py_ssize_t k = 0; k < (Py_ssize_t)(b[j].len / sizeof(int)); k++) {
+            int f = ((const int *)b[j].buf)[k];
+            if (f < 0 || f >= nf) {
+                PyErr_Format(PyExc_ValueError, "%s: fact index out of range", names[j]);
+                goto out;
+            }
+        }
+    IVec plan = {0};
+    int search = 0, rc;
+    Py_BEGIN_ALLOW_THREADS
+    rc = run_search(&t, b[8].buf, (int)(b[8].len / sizeof(int)), mode, &plan, &search);
+    Py_END_ALLOW_THREADS
+    PyObject *lst = PyList_New(rc == 0 ? plan.n : 0);
+    if (lst && rc == 0)
+        for (long i = 0; i < plan.n; i++) PyList_SET_ITEM(lst, i, PyLong_FromLong(plan.a[i]));
+    free(plan.a);
+    if (!lst) goto out;
+    result = Py_BuildValue("(iNlli)", rc, lst, t.expanded, t.evaluated, search);
+out:
+    for (int i = 0; i < 11; i++)
+        if (b[i].obj) PyBuffer_Release(&b[i]);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"plan", py_plan, METH_VARARGS, "FF search over a grounded task given as int arrays."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_ffcore",
+                                    "C core of the FF planner (see tamprl/task/ff.py).", -1,
+                                    methods};
+
+PyMODINIT_FUNC PyInit__ffcore(void) { return PyModule_Create(&module); }

@@ -1,0 +1,337 @@
+"""FF (Hoffmann & Nebel 2001), in process, over a :class:`GroundTask`.
+
+* h_FF: relaxed planning graph built layer by layer from the state (delete lists and
+  negative preconditions ignored), then relaxed-plan extraction backwards: each (sub)goal
+  at layer i is achieved by the layer-(i-1) operator of least difficulty (sum of its
+  precondition levels; ties by operator index), whose add effects are marked true at i
+  and i-1. h = number of selected operators + number of violated negative goals (so that
+  h = 0 exactly in goal states).
+* helpful actions: operators applicable in the state that add a layer-1 (sub)goal of the
+  relaxed plan (or delete a violated negative goal).
+* enforced hill-climbing: breadth-first search from the current state over helpful
+  actions only until a state with strictly smaller h is found; repeat until h = 0.
+* if EHC gets stuck, complete greedy best-first search on h_FF from the initial state
+  (all applicable operators, duplicate detection, dead ends with h = inf pruned, which is
+  safe because the relaxation over-approximates reachability). If it exhausts the
+  space the task is :class:`Unsolvable`.
+
+Everything is ordered by fact / operator index, so plans are deterministic.
+
+Two engines implement exactly the same algorithm (tests check they return the same
+plans): the C core ``tamprl.task._ffcore`` (built by ``setup.py``) and the pure-Python
+reference below. Why C: a pure-Python h_FF costs ~1 ms per state on 20-block
+blocksworld (~840 operators) and FF evaluates hundreds to thousands of states there,
+against a 50 ms budget for ground + search; bitset tricks in Python or numpy do not fix
+the per-operator interpreter overhead of the counter-based graph, and no installed
+library offers a fast, in-process h_FF over our grounded representation (Fast Downward
+runs as a subprocess at ~0.2 s per call). The C core is ~600 lines of plain C with no
+dependencies; the Python engine is the fallback when the extension is not built.
+"""
+
+from __future__ import annotations
+
+import heapq
+import os
+from array import array
+from collections import deque
+
+from .grounded import GroundTask, Plan, Unsolvable
+
+try:  # built by `pip install -e .` (setup.py); absent in a source tree without a build
+    from . import _ffcore  # type: ignore[attr-defined]
+except ImportError:  # pragma: no cover - exercised when the extension is not built
+    _ffcore = None
+
+__all__ = ["FFPlanner", "HAVE_C_CORE"]
+
+HAVE_C_CORE = _ffcore is not None
+INF = float("inf")
+
+_SEARCH_NAMES = {1: "ehc", 2: "gbfs"}
+
+
+class FFPlanner:
+    """FF planner. ``engine``: "auto" (C if built), "c", or "python".
+
+    ``mode``: "ehc+gbfs" (FF's default), "gbfs" (best-first only), or "ehc" (no fallback;
+    returns ``Unsolvable("ehc failed")`` when stuck, which is *not* a proof).
+    The environment variable ``TAMPRL_FF_ENGINE`` overrides "auto".
+    """
+
+    name = "ff"
+
+    def __init__(self, engine: str = "auto", mode: str = "ehc+gbfs"):
+        if engine == "auto":
+            engine = os.environ.get("TAMPRL_FF_ENGINE", "c" if HAVE_C_CORE else "python")
+        if engine not in ("c", "python"):
+            raise ValueError(f"unknown FF engine {engine!r} (choose 'auto', 'c' or 'python')")
+        if engine == "c" and not HAVE_C_CORE:
+            raise RuntimeError(
+                "the FF C core tamprl.task._ffcore is not built; run `pip install -e .`"
+            )
+        if mode not in ("ehc+gbfs", "gbfs", "ehc"):
+            raise ValueError(f"unknown FF mode {mode!r}")
+        self.engine = engine
+        self.mode = mode
+
+    def plan(self, task: GroundTask) -> Plan | Unsolvable:
+        mode = {"ehc+gbfs": 0, "gbfs": 1, "ehc": 2}[self.mode]
+        if self.engine == "c":
+            return _plan_c(task, mode)
+        return _PySearch(task).run(mode)
+
+
+# --------------------------------------------------------------------------- C engine
+
+
+def _csr(lists) -> tuple[array, array]:
+    off = array("i", [0])
+    idx = array("i")
+    total = 0
+    for s in lists:
+        idx.extend(sorted(s))
+        total += len(s)
+        off.append(total)
+    return off, idx
+
+
+def _plan_c(task: GroundTask, mode: int) -> Plan | Unsolvable:
+    ops = task.operators
+    po, pi = _csr([o.pre_pos for o in ops])
+    no, ni = _csr([o.pre_neg for o in ops])
+    ao, ai = _csr([o.add for o in ops])
+    do, di = _csr([o.delete for o in ops])
+    status, plan, expanded, evaluated, search = _ffcore.plan(
+        len(task.facts), po, pi, no, ni, ao, ai, do, di,
+        array("i", sorted(task.init)), array("i", sorted(task.goal_pos)),
+        array("i", sorted(task.goal_neg)), mode,
+    )
+    return _result(task, status, plan, expanded, evaluated, search)
+
+
+def _result(task, status, plan, expanded, evaluated, search):
+    if status == 0:
+        return Plan([task.operators[i].name for i in plan], expanded, evaluated,
+                    _SEARCH_NAMES.get(search, ""))
+    if status == 1:
+        return Unsolvable("initial state is a dead end (goal relaxed-unreachable)")
+    if status == 2:
+        return Unsolvable(f"best-first search exhausted the state space ({expanded} states expanded)")
+    if status == 3:
+        return Unsolvable("enforced hill-climbing failed (no fallback requested; not a proof)")
+    raise MemoryError("FF search ran out of memory")
+
+
+# --------------------------------------------------------------------------- Python engine
+
+
+class _PySearch:
+    """The reference engine: same algorithm as _ffcore.c, states as Python int bitsets."""
+
+    def __init__(self, task: GroundTask):
+        self.nf = nf = len(task.facts)
+        ops = task.operators
+        self.no = len(ops)
+        self.pre = [sorted(o.pre_pos) for o in ops]
+        self.add = [sorted(o.add) for o in ops]
+        self.pre_mask = [_mask(o.pre_pos) for o in ops]
+        self.neg_mask = [_mask(o.pre_neg) for o in ops]
+        self.add_mask = [_mask(o.add) for o in ops]
+        self.keep_mask = [~_mask(o.delete) for o in ops]
+        self.pre_of: list[list[int]] = [[] for _ in range(nf)]
+        self.add_of: list[list[int]] = [[] for _ in range(nf)]
+        for i, o in enumerate(ops):
+            for f in self.pre[i]:
+                self.pre_of[f].append(i)
+            for f in self.add[i]:
+                self.add_of[f].append(i)
+        self.zero_pre = [i for i in range(self.no) if not self.pre[i]]
+        self.goal = sorted(task.goal_pos)
+        self.gneg = sorted(task.goal_neg)
+        self.goal_mask = _mask(task.goal_pos)
+        self.gneg_mask = _mask(task.goal_neg)
+        self.is_goal = [False] * nf
+        for g in self.goal:
+            self.is_goal[g] = True
+        self.init = _mask(task.init)
+        self.task = task
+        self.expanded = 0
+        self.evaluated = 0
+
+    def applicable(self, s: int) -> list[int]:
+        pm, nm = self.pre_mask, self.neg_mask
+        return [o for o in range(self.no) if s & pm[o] == pm[o] and not s & nm[o]]
+
+    def h(self, s: int, want_helpful: bool):
+        """(h, helpful ops) with h = None for a relaxed dead end."""
+        self.evaluated += 1
+        nf = self.nf
+        level = [-1] * nf
+        cur = []
+        x = s
+        while x:
+            low = x & -x
+            f = low.bit_length() - 1
+            cur.append(f)
+            level[f] = 0
+            x ^= low
+        count = [len(p) for p in self.pre]
+        op_level = [-1] * self.no
+        diff = [0] * self.no
+        goals_left = sum(1 for g in self.goal if level[g] != 0)
+        ops_now = list(self.zero_pre)
+        pre_of = self.pre_of
+        for f in cur:
+            for o in pre_of[f]:
+                count[o] -= 1
+                if count[o] == 0:
+                    ops_now.append(o)
+        lvl = 0
+        is_goal = self.is_goal
+        while goals_left > 0:
+            if not ops_now:
+                return None, []
+            nxt = []
+            for o in ops_now:
+                op_level[o] = lvl
+                diff[o] = sum(level[p] for p in self.pre[o])
+                for a in self.add[o]:
+                    if level[a] < 0:
+                        level[a] = lvl + 1
+                        nxt.append(a)
+                        if is_goal[a]:
+                            goals_left -= 1
+            lvl += 1
+            ops_now = []
+            for f in nxt:
+                for o in pre_of[f]:
+                    count[o] -= 1
+                    if count[o] == 0:
+                        ops_now.append(o)
+        # relaxed plan extraction
+        m = max((level[g] for g in self.goal), default=0)
+        G: list[list[int]] = [[] for _ in range(m + 1)]
+        in_g = [False] * nf
+        for g in self.goal:
+            if level[g] > 0 and not in_g[g]:
+                in_g[g] = True
+                G[level[g]].append(g)
+        mark = [0] * nf
+        h = 0
+        for i in range(m, 0, -1):
+            for g in sorted(G[i]):
+                if mark[g] == i or mark[g] == i + 1:
+                    continue
+                best = -1
+                best_d = 0
+                for o in self.add_of[g]:
+                    if op_level[o] == i - 1 and (best < 0 or diff[o] < best_d):
+                        best, best_d = o, diff[o]
+                h += 1
+                for p in self.pre[best]:
+                    if level[p] != 0 and mark[p] != i and not in_g[p]:
+                        in_g[p] = True
+                        G[level[p]].append(p)
+                for a in self.add[best]:
+                    mark[a] = i
+        violated = s & self.gneg_mask
+        if violated:
+            h += bin(violated).count("1")
+        helpful: list[int] = []
+        if want_helpful and h > 0:
+            g1 = 0
+            if m >= 1:
+                for f in G[1]:
+                    g1 |= 1 << f
+            target_del = violated
+            pm, nm, am, km = self.pre_mask, self.neg_mask, self.add_mask, self.keep_mask
+            for o in range(self.no):
+                if s & pm[o] == pm[o] and not s & nm[o]:
+                    if am[o] & g1 or (target_del and target_del & ~km[o]):
+                        helpful.append(o)
+        return h, helpful
+
+    def apply(self, s: int, o: int) -> int:
+        return (s & self.keep_mask[o]) | self.add_mask[o]
+
+    def run(self, mode: int):
+        h0, help0 = self.h(self.init, mode != 1)
+        if h0 is None:
+            return _result(self.task, 1, [], 0, self.evaluated, 0)
+        if h0 == 0:
+            return _result(self.task, 0, [], 0, self.evaluated, 1)
+        if mode != 1:
+            plan = self.ehc(h0, help0)
+            if plan is not None:
+                return _result(self.task, 0, plan, self.expanded, self.evaluated, 1)
+            if mode == 2:
+                return _result(self.task, 3, [], self.expanded, self.evaluated, 1)
+        return self.gbfs(h0)
+
+    def ehc(self, h0: int, help0: list[int]):
+        s, hs, helpful = self.init, h0, help0
+        plan: list[int] = []
+        while hs > 0:
+            parent = {s: None}
+            queue = deque([(s, helpful)])
+            found = None
+            while queue and found is None:
+                u, hu_help = queue.popleft()
+                self.expanded += 1
+                for o in hu_help:
+                    v = self.apply(u, o)
+                    if v in parent:
+                        continue
+                    parent[v] = (u, o)
+                    hv, help_v = self.h(v, True)
+                    if hv is None:
+                        continue
+                    if hv < hs:
+                        found = (v, hv, help_v)
+                        break
+                    queue.append((v, help_v))
+            if found is None:
+                return None
+            v, hs, helpful = found
+            seg = []
+            x = v
+            while parent[x] is not None:
+                x, o = parent[x]
+                seg.append(o)
+            plan.extend(reversed(seg))
+            s = v
+        return plan
+
+    def gbfs(self, h0: int):
+        parent: dict[int, tuple[int, int] | None] = {self.init: None}
+        heap = [(h0, 0, self.init)]
+        seq = 1
+        while heap:
+            _, _, u = heapq.heappop(heap)
+            self.expanded += 1
+            for o in self.applicable(u):
+                v = self.apply(u, o)
+                if v in parent:
+                    continue
+                parent[v] = (u, o)
+                hv, _ = self.h(v, False)
+                if hv is None:
+                    continue
+                if hv == 0:
+                    plan = []
+                    x = v
+                    while parent[x] is not None:
+                        x, op = parent[x]
+                        plan.append(op)
+                    plan.reverse()
+                    return _result(self.task, 0, plan, self.expanded, self.evaluated, 2)
+                heapq.heappush(heap, (hv, seq, v))
+                seq += 1
+        return _result(self.task, 2, [], self.expanded, self.evaluated, 2)
+
+
+def _mask(facts) -> int:
+    m = 0
+    for f in facts:
+        m |= 1 << f
+    return m
