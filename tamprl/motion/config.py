@@ -5,7 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 # Chosen from tools/bench_qp.py on QPs captured from this project's own SCO (see README).
-DEFAULT_QP_SOLVER = "osqp"
+DEFAULT_QP_SOLVER = "piqp"
+# Used for the rare QP the default backend gives up on (piqp hits its iteration limit
+# on about 3% of them); clarabel solved every captured QP, 7x slower.
+DEFAULT_QP_FALLBACK = "clarabel"
 
 
 @dataclass
@@ -15,6 +18,10 @@ class SCOConfig:
     trust_expand: float = 1.5
     min_trust_box: float = 1e-4
     min_approx_improve: float = 1e-4
+    # ... or below this fraction of the current merit. trajopt's own default is off;
+    # without it, curved equality constraints (the heading at a grasp) make SQP crawl
+    # along the constraint for 50 iterations to shave the last 1% of smoothness cost.
+    min_approx_improve_frac: float = 1e-3
     max_iter: int = 50  # convexifications, over all penalty rounds
     constraint_tol: float = 1e-4
     penalty_increase: float = 10.0
@@ -23,6 +30,7 @@ class SCOConfig:
     initial_trust_box: float = 0.1
     max_trust_box: float = 2.0
     qp_solver: str = DEFAULT_QP_SOLVER
+    qp_fallback: str | None = DEFAULT_QP_FALLBACK
     # Inequality rows further than this from violation are left out of the QP (they
     # cannot become active inside the trust region unless it is this large).
     inactive_margin: float = 0.6

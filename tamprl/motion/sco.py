@@ -56,6 +56,7 @@ class SCOResult:
     time_s: float
     penalty: float
     message: str = ""
+    qp_fallbacks: int = 0  # QPs the default backend failed and the fallback solved or not
     qps: list = field(default_factory=list, repr=False)  # captured QPs (bench_qp)
 
 
@@ -247,7 +248,7 @@ class SCOSolver:
         mu = cfg.initial_penalty
         trust = cfg.initial_trust_box
         lin = self._linearize(problem.blocks, flat.reshape(T, d), problem.max_step)
-        iterations = qp_solves = 0
+        iterations = qp_solves = qp_fallbacks = 0
         message = ""
         qps = []
         for _round in range(cfg.max_penalty_increases + 1):
@@ -295,14 +296,20 @@ class SCOSolver:
                     if self.capture_qps:
                         qps.append((P, q, G, h, A, b, lb, ub))
                     x = qpsolvers.solve_qp(P, q, G, h, A, b, lb, ub, solver=cfg.qp_solver)
+                    if (x is None or not np.all(np.isfinite(x))) and cfg.qp_fallback:
+                        qp_fallbacks += 1
+                        x = qpsolvers.solve_qp(P, q, G, h, A, b, lb, ub, solver=cfg.qp_fallback)
                     if x is None or not np.all(np.isfinite(x)):
-                        message = f"QP solver {cfg.qp_solver!r} returned no solution (trust box {trust:.3g})"
+                        message = (
+                            f"QP solvers {cfg.qp_solver!r}/{cfg.qp_fallback!r} returned no solution "
+                            f"(trust box {trust:.3g}, {n + ns} variables)"
+                        )
                         trust *= cfg.trust_shrink
                         if trust < cfg.min_trust_box:
                             converged = True
                             break
                         continue
-                    step = x[:n]
+                    step = np.clip(x[:n], lb_d, ub_d)  # first-order backends overshoot bounds by ~1e-7
                     model_viol = 0.0
                     if ne:
                         model_viol += float(np.abs(he + lin.eq.jvp(step)).sum())
@@ -310,7 +317,7 @@ class SCOSolver:
                         model_viol += float(np.maximum(gi + ineq_kept.jvp(step), 0.0).sum())
                     model = cost(flat + step) + mu * model_viol
                     approx = merit - model
-                    if approx < cfg.min_approx_improve:
+                    if approx < max(cfg.min_approx_improve, cfg.min_approx_improve_frac * merit):
                         converged = True
                         break
                     new_flat = flat + step
@@ -350,5 +357,6 @@ class SCOSolver:
             time_s=time.perf_counter() - start,
             penalty=mu,
             message="" if success else message,
+            qp_fallbacks=qp_fallbacks,
             qps=qps,
         )

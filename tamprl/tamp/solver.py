@@ -17,6 +17,7 @@ import numpy as np
 from tamprl.core.predicate import Violation
 from tamprl.motion.config import SCOConfig
 from tamprl.motion.sco import SCOSolver
+from tamprl.task.fast_downward import FastDownwardPlanner
 from tamprl.task.grounded import Unsolvable
 
 
@@ -109,7 +110,10 @@ class TAMPSolver:
         for replan in range(cfg.max_replans + 1):
             stats.task_replans = replan
             t0 = time.perf_counter()
-            plan = self.planner.plan(self.domain.ground_task(world, extra, goal))
+            if isinstance(self.planner, FastDownwardPlanner):
+                plan = self.planner.plan(*self.domain.task_pddl(world, extra, goal))
+            else:
+                plan = self.planner.plan(self.domain.ground_task(world, extra, goal))
             stats.task_plan_s += time.perf_counter() - t0
             if isinstance(plan, Unsolvable):
                 return TAMPSolution(False, [p[0] for p in prefix], stats, f"task planner: {plan.reason}", world)

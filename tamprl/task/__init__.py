@@ -1,0 +1,1 @@
+"""Symbolic task planning: PDDL parsing, grounding, FF (in process), Fast Downward backend."""

@@ -491,6 +491,7 @@ static word *pair_reach(Task *t, const word *s0) {
             }
             word *lo = last + (size_t)o * W;
             int grew = !applied[o];
+            if (!applied[o]) memset(lo, 0, sizeof(word) * W);
             for (int w = 0; w < W; w++) {
                 delta[w] = ro[w] & ~lo[w];
                 if (delta[w]) grew = 1;
@@ -509,17 +510,17 @@ static word *pair_reach(Task *t, const word *s0) {
                     if (nw != ra[w]) { ra[w] = nw; changed = 1; }
                 }
             }
-            /* symmetric half: facts that stay true gain the added facts */
+            /* symmetric half: facts newly compatible with the preconditions (all of them
+               the first time) and not deleted gain the added facts */
             for (int w = 0; w < W; w++) {
-                word bits = ro[w] & ~delm[w];
+                word bits = delta[w] & ~delm[w];
                 while (bits) {
                     int b = __builtin_ctzll(bits);
                     bits &= bits - 1;
-                    int r = w * 64 + b;
-                    word *rr = R + (size_t)r * W;
-                    for (int v = 0; v < W; v++) {
-                        word nw = rr[v] | addm[v];
-                        if (nw != rr[v]) { rr[v] = nw; changed = 1; }
+                    word *rr = R + (size_t)(w * 64 + b) * W;
+                    for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) {
+                        int a = t->add[k];
+                        if (!TEST(rr, a)) { SET(rr, a); changed = 1; }
                     }
                 }
             }
@@ -541,6 +542,13 @@ static int reachable_without(Task *t, const word *S, int b, int a) {
         if (reached[f]) queue[qn++] = f;
     }
     if (reached[b]) return 1;
+    /* fast path: an achiever of b that keeps a is applicable in S itself */
+    for (int k = t->add_of_off[b]; k < t->add_of_off[b + 1]; k++) {
+        int o = t->add_of[k], ok = 1;
+        for (int q = t->del_off[o]; q < t->del_off[o + 1] && ok; q++) if (t->del[q] == a) ok = 0;
+        for (int q = t->pre_off[o]; q < t->pre_off[o + 1] && ok; q++) if (!TEST(S, t->pre[q])) ok = 0;
+        if (ok) return 1;
+    }
     for (int o = 0; o < no; o++) {
         count[o] = t->pre_off[o + 1] - t->pre_off[o];
         for (int k = t->del_off[o]; k < t->del_off[o + 1]; k++)

@@ -10,6 +10,10 @@
   relaxed plan (or delete a violated negative goal).
 * enforced hill-climbing: breadth-first search from the current state over helpful
   actions only until a state with strictly smaller h is found; repeat until h = 0.
+  As in FF, EHC runs through a goal agenda (Koehler & Hoffmann 2000: goal B before goal A
+  when B cannot be reached, relaxed and without deleting A, from the facts not known false
+  once A is achieved; "known false" uses h^2 mutexes) and prunes states by added-goal
+  deletion (the relaxed plan deletes a goal the last operator just achieved).
 * if EHC gets stuck, complete greedy best-first search on h_FF from the initial state
   (all applicable operators, duplicate detection, dead ends with h = inf pruned, which is
   safe because the relaxation over-approximates reachability). If it exhausts the
@@ -24,8 +28,8 @@ blocksworld (~840 operators) and FF evaluates hundreds to thousands of states th
 against a 50 ms budget for ground + search; bitset tricks in Python or numpy do not fix
 the per-operator interpreter overhead of the counter-based graph, and no installed
 library offers a fast, in-process h_FF over our grounded representation (Fast Downward
-runs as a subprocess at ~0.2 s per call). The C core is ~600 lines of plain C with no
-dependencies; the Python engine is the fallback when the extension is not built.
+runs as a subprocess at ~0.2 s per call). The C core is plain C (CPython API only, no other
+dependencies); the Python engine is the fallback when the extension is not built.
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ HAVE_C_CORE = _ffcore is not None
 INF = float("inf")
 
 _SEARCH_NAMES = {1: "ehc", 2: "gbfs"}
+MAX_AGENDA_GOALS = 256  # as in _ffcore.c: beyond this the agenda is one stage
 
 
 class FFPlanner:
@@ -162,8 +167,16 @@ class _PySearch:
         pm, nm = self.pre_mask, self.neg_mask
         return [o for o in range(self.no) if s & pm[o] == pm[o] and not s & nm[o]]
 
-    def h(self, s: int, want_helpful: bool):
-        """(h, helpful ops) with h = None for a relaxed dead end."""
+    def set_goals(self, goal, gneg) -> None:
+        self.goal = list(goal)
+        self.gneg_mask = _mask(gneg)
+        self.is_goal = [False] * self.nf
+        for g in self.goal:
+            self.is_goal[g] = True
+
+    def h(self, s: int, want_helpful: bool, via: int = -1):
+        """(h, helpful ops) with h = None for a relaxed dead end, or for a state pruned by
+        added-goal deletion (``via``: the operator that led to ``s``, in EHC only)."""
         self.evaluated += 1
         nf = self.nf
         level = [-1] * nf
@@ -234,6 +247,11 @@ class _PySearch:
                         G[level[p]].append(p)
                 for a in self.add[best]:
                     mark[a] = i
+                if via >= 0:  # added goal deletion (FF): the relaxed plan undoes a new goal
+                    dm = ~self.keep_mask[best]
+                    for f in self.add[via]:
+                        if is_goal[f] and dm >> f & 1:
+                            return None, []
         violated = s & self.gneg_mask
         if violated:
             h += bin(violated).count("1")
@@ -261,15 +279,124 @@ class _PySearch:
         if h0 == 0:
             return _result(self.task, 0, [], 0, self.evaluated, 1)
         if mode != 1:
-            plan = self.ehc(h0, help0)
+            plan = self.ehc_agenda()
             if plan is not None:
                 return _result(self.task, 0, plan, self.expanded, self.evaluated, 1)
             if mode == 2:
                 return _result(self.task, 3, [], self.expanded, self.evaluated, 1)
         return self.gbfs(h0)
 
-    def ehc(self, h0: int, help0: list[int]):
-        s, hs, helpful = self.init, h0, help0
+    def ehc_agenda(self):
+        """EHC through the goal agenda; None when EHC gets stuck."""
+        full_goal, full_gneg = self.goal, self.gneg
+        ng = len(full_goal)
+        rank = self.goal_agenda() if ng <= MAX_AGENDA_GOALS else [0] * ng
+        cur = self.init
+        plan: list[int] = []
+        r = -1
+        ok = True
+        while True:
+            later = [x for x in rank if x > r]
+            nr = min(later) if later else -1
+            if nr < 0:
+                self.set_goals(full_goal, full_gneg)
+                last = True
+            else:
+                more = any(x > nr for x in rank)
+                self.set_goals([g for g, x in zip(full_goal, rank) if x <= nr],
+                               full_gneg if not more else ())
+                last = not more
+            hs, helpful = self.h(cur, True)
+            if hs is None:
+                ok = False
+            elif hs > 0:
+                res = self.ehc(cur, hs, helpful)
+                if res is None:
+                    ok = False
+                else:
+                    cur, seg = res
+                    plan.extend(seg)
+            if not ok or last:
+                break
+            r = nr
+        self.set_goals(full_goal, full_gneg)
+        return plan if ok else None
+
+    def goal_agenda(self) -> list[int]:
+        """Same orderings as goal_agenda() in _ffcore.c (see there for the definition)."""
+        nf, no = self.nf, self.no
+        init = self.init
+        R = [init if init >> f & 1 else 0 for f in range(nf)]
+        changed = True
+        while changed:  # h^2 pair reachability, naive fixpoint
+            changed = False
+            for o in range(no):
+                if self.pre[o]:
+                    ro = -1
+                    for p in self.pre[o]:
+                        ro &= R[p]
+                    if any(not ro >> p & 1 for p in self.pre[o]):
+                        continue
+                else:
+                    ro = 0
+                    for f in range(nf):
+                        if R[f] >> f & 1:
+                            ro |= 1 << f
+                keep = ro & self.keep_mask[o]
+                am = self.add_mask[o]
+                new = keep | am
+                for a in self.add[o]:
+                    if R[a] | new != R[a]:
+                        R[a] |= new
+                        changed = True
+                x = keep
+                while x:
+                    low = x & -x
+                    r = low.bit_length() - 1
+                    x ^= low
+                    if R[r] & am != am:
+                        R[r] |= am
+                        changed = True
+        diag = 0
+        for f in range(nf):
+            if R[f] >> f & 1:
+                diag |= 1 << f
+        goals = self.goal
+        ng = len(goals)
+        before = [[False] * ng for _ in range(ng)]
+        for i, a in enumerate(goals):
+            common = None
+            for o in self.add_of[a]:
+                dm = ~self.keep_mask[o]
+                common = dm if common is None else common & dm
+            S = (diag & R[a] & ~(common or 0)) | (1 << a)
+            for j, b in enumerate(goals):
+                if j != i and not self.reachable_without(S & ~(1 << b), b, a):
+                    before[j][i] = True
+        for k in range(ng):
+            for i in range(ng):
+                if before[i][k]:
+                    for j in range(ng):
+                        if before[k][j]:
+                            before[i][j] = True
+        return [sum(1 for j in range(ng) if j != i and before[j][i] and not before[i][j])
+                for i in range(ng)]
+
+    def reachable_without(self, S: int, b: int, a: int) -> bool:
+        reached = S
+        ops = [o for o in range(self.no) if self.keep_mask[o] >> a & 1]
+        changed = True
+        while changed and not reached >> b & 1:
+            changed = False
+            for o in ops:
+                pm = self.pre_mask[o]
+                if reached & pm == pm and self.add_mask[o] & ~reached:
+                    reached |= self.add_mask[o]
+                    changed = True
+        return bool(reached >> b & 1)
+
+    def ehc(self, s: int, hs: int, helpful: list[int]):
+        """EHC from s to h = 0 for the current goals: (final state, ops) or None."""
         plan: list[int] = []
         while hs > 0:
             parent = {s: None}
@@ -283,7 +410,7 @@ class _PySearch:
                     if v in parent:
                         continue
                     parent[v] = (u, o)
-                    hv, help_v = self.h(v, True)
+                    hv, help_v = self.h(v, True, o)
                     if hv is None:
                         continue
                     if hv < hs:
@@ -300,7 +427,7 @@ class _PySearch:
                 seg.append(o)
             plan.extend(reversed(seg))
             s = v
-        return plan
+        return s, plan
 
     def gbfs(self, h0: int):
         parent: dict[int, tuple[int, int] | None] = {self.init: None}

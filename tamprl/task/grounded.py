@@ -53,6 +53,10 @@ class Plan:
     expanded: int = 0
     evaluated: int = 0
     search: str = ""  # "ehc" or "gbfs" or "fast-downward"
+    stats: dict = field(default_factory=dict, compare=False)  # backend extras (times, ...)
+
+    def __len__(self) -> int:
+        return len(self.actions)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,8 @@ objects), so planners that break ties by index give the same plan in every proce
 
 from __future__ import annotations
 
+from operator import itemgetter
+
 from .grounded import GroundOperator, GroundTask
 from .pddl_parser import Atom, Domain, Problem
 
@@ -36,17 +38,44 @@ class GroundingStats:
 
 
 def _fmt(atom: Atom, slot: dict[str, int]):
-    """(template, sources) so that ``template % tuple(...)`` builds the fact string."""
+    """(template, getter): ``template % getter(binding)`` builds the fact string.
+
+    Constants are baked into the template; ``getter`` is an ``itemgetter`` over the
+    binding (C speed), returning a tuple; ``None`` for atoms without variables.
+    """
     pred, args = atom
-    template = "(" + pred + " %s" * len(args) + ")" if args else "(" + pred + ")"
-    src = tuple(slot[a] if a.startswith("?") else a for a in args)
-    return template, src
+    parts = ["(" + pred]
+    slots = []
+    for a in args:
+        if a.startswith("?"):
+            parts.append("%s")
+            slots.append(slot[a])
+        else:
+            parts.append(a.replace("%", "%%"))
+    template = " ".join(parts) + ")"
+    if not slots:
+        return template % (), None
+    if len(slots) == 1:
+        i = slots[0]
+        return template, lambda b, i=i: (b[i],)
+    return template, itemgetter(*slots)
 
 
-def _inst(template: str, src: tuple, binding: list[str]) -> str:
-    if not src:
-        return template
-    return template % tuple(binding[s] if s.__class__ is int else s for s in src)
+def _inst_all(templates, b) -> tuple[str, ...]:
+    return tuple(t if g is None else t % g(b) for t, g in templates)
+
+
+def _new_op(name, pre, neg, add, dele) -> GroundOperator:
+    # GroundOperator is a frozen dataclass; its generated __init__ costs ~2.6 us here
+    # (object.__setattr__ per field), a measurable share of grounding 840 operators.
+    # Filling __dict__ directly gives the same object.
+    op = _object_new(GroundOperator)
+    op.__dict__.update(name=name, pre_pos=pre, pre_neg=neg, add=add, delete=dele, cost=1)
+    return op
+
+
+_object_new = object.__new__
+_EMPTY: frozenset[int] = frozenset()
 
 
 def _plan_action(action, fluent: set[str], objs_of_type, static_index, static_true):
@@ -188,13 +217,12 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
 
         def emit():
             b = binding
-            name = head + "".join(" " + x for x in b) + ")"
             raw_ops.append((
-                name,
-                tuple(_inst(t, s, b) for t, s in pre_t),
-                tuple(_inst(t, s, b) for t, s in neg_t),
-                tuple(_inst(t, s, b) for t, s in add_t),
-                tuple(_inst(t, s, b) for t, s in del_t),
+                head + " " + " ".join(b) + ")" if b else head + ")",
+                _inst_all(pre_t, b),
+                _inst_all(neg_t, b),
+                _inst_all(add_t, b),
+                _inst_all(del_t, b),
             ))
 
         def rec(depth: int):
@@ -244,12 +272,16 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
     count = []
     queue: list[int] = []
     for i, op in enumerate(raw_ops):
-        pre = set(op[1])
         c = 0
-        for f in pre:
+        for f in op[1]:
             if f not in reached:
-                c += 1
-                waiting.setdefault(f, []).append(i)
+                w = waiting.get(f)
+                if w is None:
+                    waiting[f] = [i]
+                    c += 1
+                elif w[-1] != i:  # duplicate precondition atoms count once
+                    w.append(i)
+                    c += 1
         count.append(c)
         if c == 0:
             queue.append(i)
@@ -270,16 +302,22 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
     facts = list(reached)
     index = reached
     operators: list[GroundOperator] = []
+    get = index.__getitem__
     for i, (name, pre, neg, add, dele) in enumerate(raw_ops):
         if not reachable[i]:
             continue
-        pre_s = frozenset(index[f] for f in pre)
-        neg_s = frozenset(index[f] for f in neg if f in index)
-        if pre_s & neg_s:
+        pre_s = frozenset(map(get, pre))
+        neg_s = frozenset([index[f] for f in neg if f in index]) if neg else _EMPTY
+        if neg_s and pre_s & neg_s:
             continue
-        add_s = frozenset(index[f] for f in add)
-        del_s = frozenset(index[f] for f in dele if f in index) - add_s
-        operators.append(GroundOperator(name, pre_s, neg_s, add_s, del_s))
+        add_s = frozenset(map(get, add))
+        if dele:
+            del_s = frozenset([index[f] for f in dele if f in index])
+            if del_s & add_s:
+                del_s = del_s - add_s
+        else:
+            del_s = _EMPTY
+        operators.append(_new_op(name, pre_s, neg_s, add_s, del_s))
 
     def fact_str(a: Atom) -> str:
         return "(" + " ".join((a[0],) + tuple(a[1])) + ")"

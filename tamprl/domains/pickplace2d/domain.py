@@ -16,7 +16,7 @@ from tamprl.core.predicate import Violation
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.predicates import OBSTRUCTION_PREDICATES, STANDOFF
 from tamprl.domains.pickplace2d.schemas import SCHEMAS
-from tamprl.domains.pickplace2d.symbolic import domain_pddl, target_names
+from tamprl.domains.pickplace2d.symbolic import domain_pddl, problem_pddl, target_names
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, heading
 from tamprl.motion.sco import TrajectoryProblem
 from tamprl.task.grounded import GroundTask
@@ -71,6 +71,12 @@ class PickPlace2DDomain:
             goal_neg=(),
         )
         return ground(domain, problem)
+
+    def task_pddl(self, world: World, extra: frozenset[str], goal: tuple[str, ...]) -> tuple[str, str]:
+        """The same task as PDDL text, for planners that read files (Fast Downward)."""
+        goal_map = dict(parse_action(f)[1] for f in goal)
+        facts = sorted(world.fluents() | extra)
+        return domain_pddl(world.n_objects), problem_pddl(world.n_objects, goal_map, init=facts)
 
     # -- motion planning --
     def motion_problem(

@@ -40,7 +40,9 @@ def domain_pddl(n_objects: int) -> str:
     target_empty = " ".join(f"(not (at {x} ?t))" for x in objs)
     leave_targets = " ".join(f"(not (at ?o {t}))" for t in targs)
     clear_obstructions = " ".join(f"(not (obstructs ?o {x}))" for x in objs)
-    leave_over = " ".join(f"(not (over ?o {t}))" for t in targs)
+    # One transfer per grasp: a held object already over a target is placed, not
+    # carried on (without this FF wanders through spare targets on its way).
+    not_over = " ".join(f"(not (over ?o {t}))" for t in targs)
     return f"""(define (domain {DOMAIN_NAME})
   (:requirements :strips :typing :negative-preconditions)
   (:types obj targ)
@@ -53,8 +55,8 @@ def domain_pddl(n_objects: int) -> str:
     :effect (and (holding ?o) (not (handempty)) {leave_targets} {clear_obstructions}))
   (:action transfer
     :parameters (?o - obj ?t - targ)
-    :precondition (and (holding ?o) {not_obstructed} {target_empty})
-    :effect (and {leave_over} (over ?o ?t)))
+    :precondition (and (holding ?o) {not_over} {not_obstructed} {target_empty})
+    :effect (and (over ?o ?t)))
   (:action place-and-retreat
     :parameters (?o - obj ?t - targ)
     :precondition (and (holding ?o) (over ?o ?t) {target_empty})

@@ -1,0 +1,57 @@
+"""Solve one sampled problem and execute it in simulation: what `tamprl plan` and
+`tools/bench_tamp.py` both run."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from tamprl.motion.config import SCOConfig
+from tamprl.tamp.solver import TAMPConfig, TAMPSolution, TAMPSolver
+
+
+@dataclass
+class PlanRun:
+    problem: object
+    solution: TAMPSolution
+    execution: object  # domain Execution, or None when unsolved
+    total_s: float
+
+    def summary(self) -> dict:
+        sol, ex, st = self.solution, self.execution, self.solution.stats
+        return {
+            "solved": sol.solved,
+            "executed_success": bool(ex is not None and ex.success),
+            "actions": sol.actions,
+            "task_replans": st.task_replans,
+            "task_plan_s": round(st.task_plan_s, 4),
+            "refine_s": round(st.refine_s, 4),
+            "execute_s": round(self.total_s - st.refine_s - st.task_plan_s, 4),
+            "total_s": round(self.total_s, 4),
+            "sco_iterations": st.sco_iterations,
+            "sco_iterations_per_action": round(st.sco_iterations / max(1, len(sol.actions)), 2),
+            "refinements": st.refinements,
+            "control_steps": ex.control_steps if ex is not None else 0,
+            "reason": sol.reason or (ex.message if ex is not None else ""),
+            "seed": getattr(self.problem, "seed", None),
+        }
+
+
+def make_solver(domain_name: str, planner: str = "ff", qp_solver: str | None = None) -> TAMPSolver:
+    from tamprl.domains import get_domain
+    from tamprl.task.planners import get_planner
+
+    sco = SCOConfig() if qp_solver is None else SCOConfig(qp_solver=qp_solver)
+    return TAMPSolver(get_domain(domain_name), get_planner(planner), TAMPConfig(sco=sco))
+
+
+def plan_and_execute(solver: TAMPSolver, n_objects: int, seed: int, sim=None) -> PlanRun:
+    """Sample (seeded), solve, execute in MuJoCo; the goal is judged from the simulator."""
+    from tamprl.domains.pickplace2d.execute import execute_plan
+    from tamprl.domains.pickplace2d.world import sample_problem
+
+    start = time.perf_counter()
+    problem = sample_problem(n_objects, seed)
+    solution = solver.solve(problem, seed=seed)
+    execution = execute_plan(problem, solution.steps, sim) if solution.solved else None
+    return PlanRun(problem, solution, execution, time.perf_counter() - start)

@@ -1,0 +1,114 @@
+"""The 2D domain end to end: predicates, sampler, plan-refine-expand, MuJoCo execution."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.domain import PickPlace2DDomain
+from tamprl.domains.pickplace2d.execute import execute_plan
+from tamprl.domains.pickplace2d.schemas import SCHEMAS
+from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, goal_satisfied, sample_problem
+from tamprl.tamp.solver import TAMPSolver
+from tamprl.task.ff import FFPlanner
+
+warnings.filterwarnings("ignore")
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return TAMPSolver(PickPlace2DDomain(), FFPlanner())
+
+
+def test_sampler_is_seeded_and_respects_geometry():
+    a, b = sample_problem(5, 3), sample_problem(5, 3)
+    assert np.array_equal(a.world.obj_pos, b.world.obj_pos) and a.goal == b.goal
+    assert not np.array_equal(a.world.obj_pos, sample_problem(5, 4).world.obj_pos)
+    p = a.world.obj_pos
+    d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(5) * 99
+    assert d.min() >= geo.MIN_OBJ_DIST
+    assert np.all((p[:, 0] >= -7) & (p[:, 0] < 7) & (p[:, 1] >= -6) & (p[:, 1] < 0))
+    assert len(set(a.goal.values())) == 5
+    with pytest.raises(ValueError, match="1 to 5 objects"):
+        sample_problem(6, 0)
+
+
+def test_fluents_from_geometry():
+    w = World(np.array([0.0, 0.0, 0.0]), np.array([geo.TARGETS[2] + [0.1, 0.0], [3.0, -3.0]]))
+    f = w.fluents()
+    assert "(handempty)" in f and "(at can0 targ2)" in f
+    assert not any(x.startswith("(at can1") for x in f)
+    w.held = 1
+    w.robot = np.array([geo.TARGETS[5][0] - geo.GRASP_OFFSET, geo.TARGETS[5][1], 0.0])
+    f = w.fluents()
+    assert "(holding can1)" in f and "(over can1 targ5)" in f and "(handempty)" not in f
+
+
+@pytest.mark.parametrize("schema", sorted(SCHEMAS))
+def test_constraint_jacobians_match_finite_differences(schema):
+    rng = np.random.default_rng(0)
+    prob = sample_problem(3, 1)
+    world = prob.world.copy()
+    args = ("can0",) if schema == "moveto-and-grasp" else ("can0", "targ3")
+    if schema != "moveto-and-grasp":
+        world.held = 0
+    poses = np.column_stack([rng.uniform(-5, 5, (7, 2)), rng.uniform(-3, 3, 7)])
+    for block in SCHEMAS[schema].constraint_blocks(world, args):
+        vals, jac, labels = block.fn(poses)
+        assert vals.shape == jac.shape[:2] and len(labels) == vals.shape[1]
+        num = np.zeros_like(jac)
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = 1e-6
+            num[:, :, k] = (block.fn(poses + e)[0] - block.fn(poses - e)[0]) / 2e-6
+        assert np.allclose(jac, num, atol=1e-5), block.predicate
+
+
+@pytest.mark.parametrize("n_objects,seed", [(1, 0), (2, 1), (3, 2)])
+def test_solve_and_execute_in_mujoco(solver, n_objects, seed):
+    prob = sample_problem(n_objects, seed)
+    sol = solver.solve(prob, seed=seed)
+    assert sol.solved, sol.reason
+    assert len(sol.actions) >= 3 * n_objects
+    assert sol.actions[0].startswith("(moveto-and-grasp")
+    assert goal_satisfied(sol.final_world.obj_pos, prob.goal)  # in plan space
+    ex = execute_plan(prob, sol.steps)
+    assert ex.success, ex.message  # judged from the simulator state
+    assert ex.max_tracking_error < 0.2
+
+
+def test_same_seed_same_plan(solver):
+    prob = sample_problem(3, 7)
+    a, b = solver.solve(prob, seed=7), solver.solve(prob, seed=7)
+    assert a.actions == b.actions
+    for s, t in zip(a.steps, b.steps):
+        assert np.array_equal(s.traj, t.traj)
+
+
+def ring_problem():
+    """can0 sits inside a ring of four objects: no approach exists until one moves."""
+    c = np.array([0.0, -3.0])
+    ring = [c + np.array([np.cos(a), np.sin(a)]) for a in np.pi / 4 + np.arange(4) * np.pi / 2]
+    return PickPlaceProblem(World(np.array([0.0, -8.0, np.pi / 2]), np.array([c] + ring)), {"can0": "targ3"}, 0)
+
+
+def test_obstruction_expands_the_task_plan(solver):
+    prob = ring_problem()
+    sol = solver.solve(prob, seed=0)
+    assert sol.solved, sol.reason
+    assert sol.stats.task_replans >= 1
+    assert any("gripper-clear" in f or "robot-clear" in f for f in sol.stats.failures)
+    first_can0 = sol.actions.index("(moveto-and-grasp can0)")
+    assert first_can0 > 0  # an obstacle was moved out of the way first
+    moved = {a.split()[1] for a in sol.actions[:first_can0] if a.startswith("(moveto")}
+    assert moved and "can0" not in moved
+    assert execute_plan(prob, sol.steps).success
+
+
+def test_unsolvable_goal_is_reported(solver):
+    prob = sample_problem(2, 0)
+    prob.goal = {"can0": "targ1", "can1": "targ1"}  # two objects on one target
+    sol = solver.solve(prob, seed=0)
+    assert not sol.solved
+    assert "task planner" in sol.reason
