@@ -6,7 +6,7 @@ import sys
 import pytest
 
 from strips_checker import check_plan
-from test_task_instances import SOLVABLE, UNSOLVABLE
+from task_instances import SOLVABLE, UNSOLVABLE
 
 
 def _write(tmp_path, name, pair):

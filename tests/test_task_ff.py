@@ -12,7 +12,7 @@ from tamprl.task.grounded import GroundOperator, GroundTask, Plan, Unsolvable
 from tamprl.task.grounding import GroundingStats, ground
 from tamprl.task.pddl_parser import parse_domain, parse_problem
 from tamprl.task.planners import UnknownPlannerError, get_planner, plan_pddl
-from test_task_instances import SOLVABLE, UNSOLVABLE
+from task_instances import SOLVABLE, UNSOLVABLE
 
 ENGINES = ["c", "python"] if HAVE_C_CORE else ["python"]
 

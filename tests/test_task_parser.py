@@ -5,7 +5,7 @@ import pytest
 from strips_checker import parse_domain_text, parse_problem_text
 from tamprl.task import generators as gen
 from tamprl.task.pddl_parser import PDDLError, parse_domain, parse_problem
-from test_task_instances import SOLVABLE, UNSOLVABLE
+from task_instances import SOLVABLE, UNSOLVABLE
 
 DOMAINS = {
     "blocksworld": gen.blocksworld(4),
