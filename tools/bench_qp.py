@@ -110,21 +110,31 @@ def main() -> None:
         )
 
     print("\nTable 2: whole refinements with the backend as the SCO setting")
-    print(f"{'backend':<10}{'median ms/action':>17}{'vs ' + args.reference:>10}{'SCO its':>9}{'QPs':>6}{'solved %':>10}")
+    print(
+        f"{'backend':<10}{'median ms/action':>17}{'mean ms':>9}{'mean vs ' + args.reference[:4]:>10}{'SCO its':>9}{'QPs':>6}"
+        f"{'solved %':>10}{'cost vs best':>14}"
+    )
     stats = {}
     for s in backends:
         solver = SCOSolver(SCOConfig(qp_solver=s))
-        t, its, qn, ok = [], [], [], 0
+        t, its, qn, ok, cost = [], [], [], 0, []
         for world, action in items:
             r = solver.solve(domain.motion_problem(world, action))
             t.append(r.time_s)
             its.append(r.iterations)
             qn.append(r.qp_solves)
             ok += r.success
-        stats[s] = (np.median(t), np.median(its), np.median(qn), 100.0 * ok / len(items))
+            cost.append(r.cost if r.success else np.nan)
+        stats[s] = (np.median(t), np.mean(t), np.median(its), np.median(qn), 100.0 * ok / len(items), np.array(cost))
+    best_cost = np.nanmin(np.vstack([stats[s][5] for s in backends]), axis=0)
     for s in backends:
-        m, it, qn, ok = stats[s]
-        print(f"{s:<10}{1e3 * m:>17.1f}{m / stats[args.reference][0]:>9.2f}x{it:>9.1f}{qn:>6.1f}{ok:>10.1f}")
+        m, mean, it, qn, ok, cost = stats[s]
+        # smoothness cost of the refined trajectories relative to the best backend's (1.00 = as smooth)
+        rel = np.nanmedian(cost / np.maximum(best_cost, 1e-9))
+        print(
+            f"{s:<10}{1e3 * m:>17.1f}{1e3 * mean:>9.1f}{mean / stats[args.reference][1]:>9.2f}x{it:>9.1f}{qn:>6.1f}"
+            f"{ok:>10.1f}{rel:>14.3f}"
+        )
 
 
 if __name__ == "__main__":

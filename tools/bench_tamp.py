@@ -89,7 +89,7 @@ def main() -> None:
             f"{r['objects']:>7}{r['solved_pct']:>9.1f}{r['executed_pct']:>8.1f}{r['median_s']:>10.2f}{r['p90_s']:>8.2f}"
             f"{r['median_refine_s']:>10.2f}{r['median_execute_s']:>8.2f}{r['sco_its_per_action']:>11.1f}"
             f"{r['replans_mean']:>9.2f}{r['plans_per_min_per_core']:>16.1f}"
-            f"{r['plans_per_min_per_core'] / PAPER_PLANS_PER_MIN_PER_PROC:>9.0f}x"
+            + (f"{r['plans_per_min_per_core'] / PAPER_PLANS_PER_MIN_PER_PROC:>9.0f}x" if r["objects"] == 5 else f"{'-':>10}")
         )
     for r in rows:
         for seed, reason in r["failures"]:
