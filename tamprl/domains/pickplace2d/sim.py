@@ -233,31 +233,54 @@ class PickPlaceSim:
         (:meth:`retime`) and tracked one reference pose per control step with the
         gripper held at ``gripper_closed``. One braking step holding the last pose
         always follows (the robot ends at rest: releasing an object right after a
-        transfer leaves it in place) and ``settle_steps`` extra steps hold it longer. Returns ``steps`` (control steps taken), ``max_tracking_error``
-        (largest distance between the robot centre and its reference after a step)
-        and ``max_heading_error`` (rad).
+        transfer leaves it in place) and ``settle_steps`` extra steps hold it longer.
+        Returns ``steps`` (control steps taken), ``max_tracking_error`` (largest
+        distance between the robot centre and its reference after a step) and
+        ``max_heading_error`` (rad).
         """
-        refs = self.retime(path)
-        grip = 1.0 if gripper_closed else -1.0
-        v_lim = TRACK_SPEED_MARGIN * g.MAX_STEP / g.CONTROL_DT
-        w_lim = TRACK_SPEED_MARGIN * g.MAX_ROT_STEP / g.CONTROL_DT
+        tracker = Tracker(self.retime(path), gripper_closed, settle_steps)
         max_err = max_herr = 0.0
-        steps = 0
-        n_ref = len(refs)
-        # One braking step holding the last pose always ends the motion, so the robot
-        # (and a held object) is at rest when the next action opens the gripper.
-        for k in range(1, n_ref + 1 + int(settle_steps)):
-            target = refs[min(k, n_ref - 1)]
-            prev = refs[min(k - 1, n_ref - 1)]
-            ff = (target - prev) / g.CONTROL_DT
-            cmd = ff + TRACK_KP * (prev - self._robot_pose())
-            speed = float(np.hypot(cmd[0], cmd[1]))
-            if speed > v_lim:
-                cmd[:2] *= v_lim / speed
-            cmd[2] = float(np.clip(cmd[2], -w_lim, w_lim))
-            self.step(np.append(cmd, grip))
-            steps += 1
+        while not tracker.done:
+            target = tracker.target
+            self.step(tracker.command(self._robot_pose()))
             err = target - self._robot_pose()
             max_err = max(max_err, float(np.hypot(err[0], err[1])))
             max_herr = max(max_herr, abs(float(err[2])))
-        return {"steps": steps, "max_tracking_error": max_err, "max_heading_error": max_herr}
+        return {"steps": tracker.steps, "max_tracking_error": max_err, "max_heading_error": max_herr}
+
+
+class Tracker:
+    """Step-by-step form of :meth:`PickPlaceSim.track`: the control for each step
+    from the current pose, so an expert policy can emit exactly what ``track`` does."""
+
+    def __init__(self, refs: np.ndarray, gripper_closed: bool, settle_steps: int = 0):
+        self.refs = np.asarray(refs, dtype=np.float64)
+        self.grip = 1.0 if gripper_closed else -1.0
+        self.total = len(self.refs) + int(settle_steps)
+        self.steps = 0
+
+    @property
+    def done(self) -> bool:
+        return self.steps >= self.total
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.refs[min(self.steps + 1, len(self.refs) - 1)]
+
+    def command(self, pose: np.ndarray) -> np.ndarray:
+        """(vx, vy, vtheta, grip) for the next step; advances the reference."""
+        n_ref = len(self.refs)
+        k = self.steps + 1
+        target = self.refs[min(k, n_ref - 1)]
+        prev = self.refs[min(k - 1, n_ref - 1)]
+        v_lim = TRACK_SPEED_MARGIN * g.MAX_STEP / g.CONTROL_DT
+        w_lim = TRACK_SPEED_MARGIN * g.MAX_ROT_STEP / g.CONTROL_DT
+        err = prev - pose
+        err[2] = float(_wrap(err[2]))  # poses may come wrapped (observations) or not (qpos)
+        cmd = (target - prev) / g.CONTROL_DT + TRACK_KP * err
+        speed = float(np.hypot(cmd[0], cmd[1]))
+        if speed > v_lim:
+            cmd[:2] *= v_lim / speed
+        cmd[2] = float(np.clip(cmd[2], -w_lim, w_lim))
+        self.steps += 1
+        return np.append(cmd, self.grip)
