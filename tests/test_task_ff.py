@@ -52,13 +52,44 @@ def test_ff_modes_give_valid_plans(name, mode):
 
 
 @pytest.mark.skipif(not HAVE_C_CORE, reason="C core not built")
+@pytest.mark.parametrize("achievers", ["cover", "first"])
 @pytest.mark.parametrize("mode", ["ehc+gbfs", "gbfs"])
 @pytest.mark.parametrize(
     "name", ["bw5-s0", "bw8-s1", "bw10-s0", "gripper6-s1", "logistics-3x4", "logistics-2x2"]
 )
-def test_python_engine_matches_c(name, mode):
+def test_python_engine_matches_c(name, mode, achievers):
     task = _task(*SOLVABLE[name])
-    assert FFPlanner("python", mode).plan(task) == FFPlanner("c", mode).plan(task)
+    assert FFPlanner("python", mode, achievers).plan(task) == FFPlanner("c", mode, achievers).plan(task)
+
+
+@pytest.mark.parametrize("n_objects", [1, 2, 3, 4, 5])
+def test_pickplace_plans_have_no_detours(n_objects):
+    """One grasp, transfer and place per object: what a policy should imitate."""
+    from tamprl.domains.pickplace2d.symbolic import domain_pddl, problem_pddl
+
+    for seed in range(4):
+        plan = FFPlanner().plan(_task(domain_pddl(n_objects), problem_pddl(n_objects, seed=seed)))
+        assert len(plan.actions) == 3 * n_objects, plan.actions
+
+
+def test_unknown_achiever_rule():
+    with pytest.raises(ValueError, match="achiever"):
+        FFPlanner(achievers="best")
+
+
+def test_ground_attaches_csr_and_planner_ignores_stale_cache():
+    # ground() precomputes the C core's arrays; a task whose operators were changed after
+    # grounding must not use them
+    task = _task(*SOLVABLE["bw5-s0"])
+    assert "_ff_csr" in task.__dict__
+    plan = FFPlanner().plan(task)
+    edited = dataclasses.replace(task, operators=list(task.operators))
+    edited.__dict__["_ff_csr"] = task.__dict__["_ff_csr"]
+    assert FFPlanner().plan(edited) == plan  # same operator objects: cache used, same plan
+    edited.operators[0] = dataclasses.replace(edited.operators[0], name="(renamed)")
+    assert isinstance(FFPlanner().plan(edited), Plan)  # rebuilt from the operators
+    if HAVE_C_CORE:
+        assert FFPlanner("c").plan(edited) == FFPlanner("python").plan(edited)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -132,8 +163,8 @@ def test_planner_registry():
 
 # ---- comparison with Fast Downward (lama-first): plan length ratio over a set
 
-FD_SET = ["bw5-s0", "bw8-s0", "bw8-s1", "bw10-s1", "bw12-s0", "gripper4-s0", "gripper6-s1",
-          "logistics-3x4", "logistics-3x6"]
+FD_SET = ["bw5-s0", "bw8-s0", "bw8-s1", "bw10-s1", "bw12-s0", "bw15-s0", "bw20-s2",
+          "gripper4-s0", "gripper6-s1", "logistics-3x4", "logistics-3x6"]
 
 
 def test_ff_length_vs_fast_downward(capsys):

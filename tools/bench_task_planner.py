@@ -34,7 +34,7 @@ def _instances(quick: bool, seed: int):
         yield f"blocksworld-{n}", d, p
 
 
-def _ff_once(dtext, ptext):
+def _ff_once(dtext, ptext, achievers: str = "cover"):
     from tamprl.task.ff import FFPlanner
     from tamprl.task.grounding import ground
     from tamprl.task.pddl_parser import parse_domain, parse_problem
@@ -44,7 +44,7 @@ def _ff_once(dtext, ptext):
     prob = parse_problem(ptext, dom)
     t1 = time.perf_counter()
     task = ground(dom, prob)
-    res = FFPlanner().plan(task)
+    res = FFPlanner(achievers=achievers).plan(task)
     t2 = time.perf_counter()
     return t1 - t0, t2 - t1, res, len(task.operators)
 
@@ -54,6 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7, help="FF repeats (median); FD uses min(N, 3)")
     ap.add_argument("--quick", action="store_true", help="fewer sizes, fewer repeats")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, default=10, help="blocksworld seeds for the per-seed table (0 = skip)")
     args = ap.parse_args(argv)
     repeats = 3 if args.quick and args.repeats == 7 else max(1, args.repeats)
     fd_repeats = min(repeats, 3)
@@ -97,7 +98,44 @@ def main(argv=None) -> int:
               f"{fd_wall:9.1f} {fd_search} {fd_len if fd_len is not None else '-':>4} | "
               f"{fd_wall / ff_total:10.1f} {len_ratio}")
         sys.stdout.flush()
+    if args.seeds:
+        _seed_table(args.seeds, (15, 20) if args.quick else (15, 20, 25), fd)
     return 0
+
+
+def _seed_table(n_seeds: int, sizes, fd) -> None:
+    """Medians over seeds: one seed says little on blocksworld, where EHC plateaus vary."""
+    from tamprl.task import generators as gen
+    from tamprl.task.grounded import Plan
+
+    print(f"\nblocksworld over seeds 0..{n_seeds - 1}: medians in ms (best of 2 runs per seed); "
+          "FF achiever tie-break 'cover' (default) and 'first'")
+    hdr = (f"{'blocks':>6s} | {'cover gr+s':>10s} {'cover total':>11s} {'len':>5s} | {'first gr+s':>10s} "
+           f"{'first total':>11s} {'len':>5s} | {'FD wall':>8s} {'FD len':>6s} | {'FD/FF':>6s} {'FF/FD len':>9s}")
+    print(hdr)
+    print("-" * len(hdr))
+    for n in sizes:
+        row = {}
+        for rule in ("cover", "first"):
+            gs, tot, lens = [], [], 0
+            for s in range(n_seeds):
+                d, p = gen.blocksworld(n, s)
+                runs = [_ff_once(d, p, rule) for _ in range(2)]
+                a, b, res, _ = min(runs, key=lambda r: r[0] + r[1])
+                gs.append(b * 1e3)
+                tot.append((a + b) * 1e3)
+                lens += len(res.actions) if isinstance(res, Plan) else 0
+            row[rule] = (statistics.median(gs), statistics.median(tot), lens)
+        walls, fd_len = [], 0
+        for s in range(n_seeds):
+            r = fd.plan(*gen.blocksworld(n, s))
+            walls.append(fd.last_wall_s * 1e3)
+            fd_len += len(r.actions) if isinstance(r, Plan) else 0
+        c, f = row["cover"], row["first"]
+        fdw = statistics.median(walls)
+        print(f"{n:6d} | {c[0]:10.2f} {c[1]:11.2f} {c[2]:5d} | {f[0]:10.2f} {f[1]:11.2f} {f[2]:5d} | "
+              f"{fdw:8.1f} {fd_len:6d} | {fdw / c[1]:6.1f} {c[2] / max(fd_len, 1):9.2f}")
+        sys.stdout.flush()
 
 
 if __name__ == "__main__":

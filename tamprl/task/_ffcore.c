@@ -17,6 +17,12 @@
  *     status 0 solved, 1 initial state relaxed dead end, 2 GBFS exhausted the space,
  *     3 EHC failed (mode 2), 4 out of memory; search 1 = EHC, 2 = GBFS.
  * The GIL is released during the search.
+ *
+ * Per-state cost (h_FF): the relaxed planning graph is counter-based over precomputed
+ * fact -> operator adjacency (pre_of), so each operator is touched once per state, the
+ * difficulty of an operator is accumulated while its counter runs down, the graph stops
+ * as soon as the last goal appears, and helpful actions are read off the achievers of the
+ * layer-1 goals (add_of) instead of scanning all operators.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -31,15 +37,18 @@ typedef uint64_t word;
 typedef struct {
     int nf, no, W;
     const int *pre_off, *pre, *neg_off, *neg, *add_off, *add, *del_off, *del;
-    int *pre_of_off, *pre_of, *add_of_off, *add_of;
+    int *pre_of_off, *pre_of, *add_of_off, *add_of, *del_of_off, *del_of;
+    int *pre_cnt;
     int *zero_pre, n_zero;
     const int *goal, *gneg;
     int ng, ngn;
-    unsigned char *is_goal;
+    unsigned char *is_goal, *is_gneg;
     /* scratch */
     int *level, *op_level, *count, *diff, *ops_now, *next, *mark, *ghead, *gnext, *tmp;
-    unsigned char *in_g, *g1;
+    unsigned char *in_g, *hmark, *via_goal;
+    int *help, nhelp;
     long evaluated, expanded;
+    int cover; /* relaxed-plan achiever tie-break: 1 = most open goals covered, 0 = first */
 } Task;
 
 #define TEST(s, f) (((s)[(f) >> 6] >> ((f) & 63)) & 1)
@@ -54,10 +63,24 @@ static int applicable(const Task *t, const word *s, int o) {
     return 1;
 }
 
+static int neg_ok(const Task *t, const word *s, int o) {
+    for (int k = t->neg_off[o]; k < t->neg_off[o + 1]; k++)
+        if (TEST(s, t->neg[k])) return 0;
+    return 1;
+}
+
 static void apply_op(const Task *t, const word *s, int o, word *out) {
     memcpy(out, s, sizeof(word) * t->W);
     for (int k = t->del_off[o]; k < t->del_off[o + 1]; k++) CLR(out, t->del[k]);
     for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) SET(out, t->add[k]);
+}
+
+static void isort(int *a, int n) {
+    for (int i = 1; i < n; i++) {
+        int x = a[i], j = i - 1;
+        while (j >= 0 && a[j] > x) { a[j + 1] = a[j]; j--; }
+        a[j + 1] = x;
+    }
 }
 
 static int cmp_int(const void *a, const void *b) {
@@ -65,64 +88,81 @@ static int cmp_int(const void *a, const void *b) {
     return (x > y) - (x < y);
 }
 
-/* h_FF of state s; returns -1 for a relaxed dead end. If helpful != NULL, writes the
-   helpful operators (index order) and their number to *n_helpful. */
-static int hff(Task *t, const word *s, int *helpful, int *n_helpful, int via) {
-    int nf = t->nf, no = t->no;
+static void sort_ints(int *a, int n) {
+    if (n < 32) isort(a, n);
+    else qsort(a, n, sizeof(int), cmp_int);
+}
+
+/* h_FF of state s: >= 0, -1 for a relaxed dead end, -2 for a state pruned by added-goal
+   deletion (via >= 0: the operator that led to s). If want_helpful, t->help[0..t->nhelp)
+   holds the helpful operators in index order. */
+static int hff(Task *t, const word *s, int want_helpful, int via) {
+    int nf = t->nf, no = t->no, W = t->W;
     int *level = t->level, *op_level = t->op_level, *count = t->count, *diff = t->diff;
     int *ops_now = t->ops_now, *next = t->next;
+    const int *pre_of_off = t->pre_of_off, *pre_of = t->pre_of;
+    const int *add_off = t->add_off, *add = t->add;
+    const unsigned char *is_goal = t->is_goal;
     t->evaluated++;
-    if (n_helpful) *n_helpful = 0;
-    for (int f = 0; f < nf; f++) level[f] = TEST(s, f) ? 0 : -1;
-    for (int o = 0; o < no; o++) {
-        count[o] = t->pre_off[o + 1] - t->pre_off[o];
-        op_level[o] = -1;
+    t->nhelp = 0;
+    memset(level, 0xff, sizeof(int) * nf);
+    memset(op_level, 0xff, sizeof(int) * no);
+    memset(diff, 0, sizeof(int) * no);
+    memcpy(count, t->pre_cnt, sizeof(int) * no);
+    int n_next = 0;
+    for (int w = 0; w < W; w++) {
+        word bits = s[w];
+        while (bits) {
+            int f = w * 64 + __builtin_ctzll(bits);
+            bits &= bits - 1;
+            level[f] = 0;
+            next[n_next++] = f;
+        }
     }
     int goals_left = 0;
     for (int i = 0; i < t->ng; i++)
         if (level[t->goal[i]] != 0) goals_left++;
     int n_ops = 0;
-    for (int i = 0; i < t->n_zero; i++) ops_now[n_ops++] = t->zero_pre[i];
-    for (int f = 0; f < nf; f++) {
-        if (level[f] != 0) continue;
-        for (int k = t->pre_of_off[f]; k < t->pre_of_off[f + 1]; k++) {
-            int o = t->pre_of[k];
-            if (--count[o] == 0) ops_now[n_ops++] = o;
+    for (int i = 0; i < t->n_zero; i++) {
+        op_level[t->zero_pre[i]] = 0;
+        ops_now[n_ops++] = t->zero_pre[i];
+    }
+    for (int i = 0; i < n_next; i++) {
+        int f = next[i];
+        for (int k = pre_of_off[f]; k < pre_of_off[f + 1]; k++) {
+            int o = pre_of[k];
+            if (--count[o] == 0) { op_level[o] = 0; ops_now[n_ops++] = o; }
         }
     }
     int lvl = 0;
     while (goals_left > 0) {
         if (n_ops == 0) return -1;
-        int n_next = 0;
-        for (int i = 0; i < n_ops; i++) {
+        n_next = 0;
+        for (int i = 0; i < n_ops && goals_left > 0; i++) {
             int o = ops_now[i];
-            op_level[o] = lvl;
-            int d = 0;
-            for (int k = t->pre_off[o]; k < t->pre_off[o + 1]; k++) d += level[t->pre[k]];
-            diff[o] = d;
-            for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) {
-                int a = t->add[k];
+            for (int k = add_off[o]; k < add_off[o + 1]; k++) {
+                int a = add[k];
                 if (level[a] < 0) {
                     level[a] = lvl + 1;
                     next[n_next++] = a;
-                    if (t->is_goal[a]) goals_left--;
+                    if (is_goal[a]) goals_left--;
                 }
             }
         }
         lvl++;
+        if (goals_left == 0) break; /* later layers are never looked at */
         n_ops = 0;
         for (int i = 0; i < n_next; i++) {
             int f = next[i];
-            for (int k = t->pre_of_off[f]; k < t->pre_of_off[f + 1]; k++) {
-                int o = t->pre_of[k];
-                if (--count[o] == 0) ops_now[n_ops++] = o;
+            for (int k = pre_of_off[f]; k < pre_of_off[f + 1]; k++) {
+                int o = pre_of[k];
+                diff[o] += lvl;
+                if (--count[o] == 0) { op_level[o] = lvl; ops_now[n_ops++] = o; }
             }
         }
     }
     /* relaxed plan extraction */
-    int m = 0;
-    for (int i = 0; i < t->ng; i++)
-        if (level[t->goal[i]] > m) m = level[t->goal[i]];
+    int m = lvl;
     int *ghead = t->ghead, *gnext = t->gnext, *mark = t->mark, *tmp = t->tmp;
     unsigned char *in_g = t->in_g;
     for (int i = 0; i <= m; i++) ghead[i] = -1;
@@ -136,20 +176,36 @@ static int hff(Task *t, const word *s, int *helpful, int *n_helpful, int via) {
             ghead[level[g]] = g;
         }
     }
-    int h = 0;
-    for (int i = m; i >= 1; i--) {
+    unsigned char *via_goal = t->via_goal;
+    if (via >= 0)
+        for (int k = add_off[via]; k < add_off[via + 1]; k++)
+            if (is_goal[add[k]]) via_goal[add[k]] = 1;
+    int h = 0, pruned = 0;
+    for (int i = m; i >= 1 && !pruned; i--) {
         int n = 0;
         for (int g = ghead[i]; g >= 0; g = gnext[g]) tmp[n++] = g;
-        qsort(tmp, n, sizeof(int), cmp_int);
+        sort_ints(tmp, n);
         for (int j = 0; j < n; j++) {
             int g = tmp[j];
             if (mark[g] == i || mark[g] == i + 1) continue;
-            int best = -1, best_d = 0;
+            /* least difficulty first; among equals, the achiever that also adds the most
+               other open goals of this layer (else an arbitrary first achiever of a shared
+               subgoal inflates h and EHC takes detours) */
+            int best = -1, best_d = 0, best_c = -1;
             for (int k = t->add_of_off[g]; k < t->add_of_off[g + 1]; k++) {
                 int o = t->add_of[k];
-                if (op_level[o] == i - 1 && (best < 0 || diff[o] < best_d)) {
+                if (op_level[o] != i - 1 || (best >= 0 && diff[o] > best_d)) continue;
+                if (!t->cover && best >= 0 && diff[o] == best_d) continue;
+                int c = 0;
+                if (t->cover)
+                for (int q = add_off[o]; q < add_off[o + 1]; q++) {
+                    int a = add[q];
+                    if (in_g[a] && level[a] == i && mark[a] != i && mark[a] != i + 1) c++;
+                }
+                if (best < 0 || diff[o] < best_d || c > best_c) {
                     best = o;
                     best_d = diff[o];
+                    best_c = c;
                 }
             }
             h++;
@@ -161,43 +217,49 @@ static int hff(Task *t, const word *s, int *helpful, int *n_helpful, int via) {
                     ghead[level[p]] = p;
                 }
             }
-            for (int k = t->add_off[best]; k < t->add_off[best + 1]; k++) mark[t->add[k]] = i;
+            for (int k = add_off[best]; k < add_off[best + 1]; k++) mark[add[k]] = i;
             if (via >= 0) { /* added goal deletion */
-                for (int k = t->del_off[best]; k < t->del_off[best + 1]; k++) {
-                    int f = t->del[k];
-                    if (!t->is_goal[f]) continue;
-                    for (int q = t->add_off[via]; q < t->add_off[via + 1]; q++)
-                        if (t->add[q] == f) return -2;
-                }
+                for (int k = t->del_off[best]; k < t->del_off[best + 1]; k++)
+                    if (via_goal[t->del[k]]) { pruned = 1; break; }
+                if (pruned) break;
             }
         }
     }
+    if (via >= 0)
+        for (int k = add_off[via]; k < add_off[via + 1]; k++) via_goal[add[k]] = 0;
+    if (pruned) return -2;
     int violated = 0;
     for (int i = 0; i < t->ngn; i++)
         if (TEST(s, t->gneg[i])) violated++;
     h += violated;
-    if (helpful && h > 0) {
-        unsigned char *g1 = t->g1;
-        memset(g1, 0, nf);
+    if (want_helpful && h > 0) {
+        /* applicable = enabled at layer 0 (op_level 0) and negative preconditions hold */
+        int nh = 0, *help = t->help;
+        unsigned char *hmark = t->hmark;
         if (m >= 1)
-            for (int g = ghead[1]; g >= 0; g = gnext[g]) g1[g] = 1;
-        int nh = 0;
-        for (int o = 0; o < no; o++) {
-            if (!applicable(t, s, o)) continue;
-            int ok = 0;
-            for (int k = t->add_off[o]; k < t->add_off[o + 1] && !ok; k++)
-                if (g1[t->add[k]]) ok = 1;
-            if (!ok && violated) {
-                for (int k = t->del_off[o]; k < t->del_off[o + 1] && !ok; k++) {
-                    int f = t->del[k];
-                    if (TEST(s, f))
-                        for (int q = 0; q < t->ngn; q++)
-                            if (t->gneg[q] == f) { ok = 1; break; }
+            for (int g = ghead[1]; g >= 0; g = gnext[g])
+                for (int k = t->add_of_off[g]; k < t->add_of_off[g + 1]; k++) {
+                    int o = t->add_of[k];
+                    if (op_level[o] == 0 && !hmark[o] && neg_ok(t, s, o)) {
+                        hmark[o] = 1;
+                        help[nh++] = o;
+                    }
+                }
+        if (violated)
+            for (int i = 0; i < t->ngn; i++) {
+                int f = t->gneg[i];
+                if (!TEST(s, f)) continue;
+                for (int k = t->del_of_off[f]; k < t->del_of_off[f + 1]; k++) {
+                    int o = t->del_of[k];
+                    if (op_level[o] == 0 && !hmark[o] && neg_ok(t, s, o)) {
+                        hmark[o] = 1;
+                        help[nh++] = o;
+                    }
                 }
             }
-            if (ok) helpful[nh++] = o;
-        }
-        *n_helpful = nh;
+        for (int i = 0; i < nh; i++) hmark[help[i]] = 0;
+        sort_ints(help, nh);
+        t->nhelp = nh;
     }
     return h;
 }
@@ -312,24 +374,23 @@ static int iv_push(IVec *v, int x) {
 
 /* ---------------------------------------------------------------- searches */
 
-/* EHC. Returns 0 solved (plan in *plan), 3 failed, 4 OOM. */
-static int ehc(Task *t, word *init, int h0, IVec *plan) {
-    int W = t->W, rc = 4;
+/* ---------------------------------------------------------------- searches */
+
+/* EHC from cur (h = hs, its helpful actions in t->help) to h = 0 for the current goals:
+   breadth-first search over helpful actions for a state with strictly smaller h, repeated.
+   On success cur holds the final state. Returns 0 solved, 3 failed, 4 OOM. */
+static int ehc(Task *t, word *cur, int hs, IVec *plan) {
+    int W = t->W, no = t->no, rc = 4;
     StateSet ss;
     IVec queue = {0}, hoff = {0}, hbuf = {0}, seg = {0};
-    int *helpful = malloc(sizeof(int) * (t->no + 1));
+    int *helpful = malloc(sizeof(int) * (no + 1));
     word *succ = malloc(sizeof(word) * W);
-    word *cur = malloc(sizeof(word) * W);
-    if (ss_init(&ss, W) || !helpful || !succ || !cur) goto done;
-    memcpy(cur, init, sizeof(word) * W);
-    int hs = h0;
+    if (ss_init(&ss, W) || !helpful || !succ) goto done;
+    int nh = t->nhelp;
+    memcpy(helpful, t->help, sizeof(int) * nh);
     while (hs > 0) {
         ss_clear(&ss);
         queue.n = hoff.n = hbuf.n = 0;
-        int nh;
-        /* helpful actions of the current state (recomputed: cheap, keeps code simple) */
-        t->evaluated--; /* this evaluation repeats one already counted */
-        hff(t, cur, helpful, &nh, -1);
         if (ss_insert(&ss, cur, -1, -1) < 0) goto done;
         if (iv_push(&queue, 0) || iv_push(&hoff, 0)) goto done;
         for (int i = 0; i < nh; i++) if (iv_push(&hbuf, helpful[i])) goto done;
@@ -348,7 +409,7 @@ static int ehc(Task *t, word *init, int h0, IVec *plan) {
                 long v = ss_insert(&ss, succ, u, o);
                 if (v == -1) continue;
                 if (v == -2) goto done;
-                int hv = hff(t, succ, helpful, &nh, o);
+                int hv = hff(t, succ, 1, o);
                 if (hv < 0) continue;
                 if (hv < hs) {
                     found = v;
@@ -356,7 +417,7 @@ static int ehc(Task *t, word *init, int h0, IVec *plan) {
                     break;
                 }
                 if (iv_push(&queue, (int)v) || iv_push(&hoff, (int)hbuf.n)) goto done;
-                for (int i = 0; i < nh; i++) if (iv_push(&hbuf, helpful[i])) goto done;
+                for (int i = 0; i < t->nhelp; i++) if (iv_push(&hbuf, t->help[i])) goto done;
                 if (iv_push(&hoff, (int)hbuf.n)) goto done;
             }
         }
@@ -367,13 +428,14 @@ static int ehc(Task *t, word *init, int h0, IVec *plan) {
         for (long i = seg.n - 1; i >= 0; i--) if (iv_push(plan, seg.a[i])) goto done;
         memcpy(cur, ss.pool + found * W, sizeof(word) * W);
         hs = hfound;
+        nh = t->nhelp; /* helpful actions of the state found (its hff was the last call) */
+        memcpy(helpful, t->help, sizeof(int) * nh);
     }
-    memcpy(init, cur, sizeof(word) * W);
     rc = 0;
 done:
     ss_free(&ss);
     free(queue.a); free(hoff.a); free(hbuf.a); free(seg.a);
-    free(helpful); free(succ); free(cur);
+    free(helpful); free(succ);
     return rc;
 }
 
@@ -415,7 +477,7 @@ static int gbfs(Task *t, const word *init, int h0, IVec *plan) {
             long v = ss_insert(&ss, succ, u, o);
             if (v == -1) continue;
             if (v == -2) goto done;
-            int hv = hff(t, succ, NULL, NULL, -1);
+            int hv = hff(t, succ, 0, -1);
             if (hv < 0) continue;
             if (hv == 0) {
                 for (long x = v; ss.parent[x] >= 0; x = ss.parent[x])
@@ -446,6 +508,7 @@ done:
     free(heap); free(seg.a); free(succ);
     return rc;
 }
+
 
 
 /* ---------------------------------------------------------------- goal agenda */
@@ -549,11 +612,8 @@ static int reachable_without(Task *t, const word *S, int b, int a) {
         for (int q = t->pre_off[o]; q < t->pre_off[o + 1] && ok; q++) if (!TEST(S, t->pre[q])) ok = 0;
         if (ok) return 1;
     }
-    for (int o = 0; o < no; o++) {
-        count[o] = t->pre_off[o + 1] - t->pre_off[o];
-        for (int k = t->del_off[o]; k < t->del_off[o + 1]; k++)
-            if (t->del[k] == a) { count[o] = -1; break; }
-    }
+    memcpy(count, t->pre_cnt, sizeof(int) * no); /* operators deleting a are excluded */
+    for (int k = t->del_of_off[a]; k < t->del_of_off[a + 1]; k++) count[t->del_of[k]] = -1;
     /* operators with no preconditions fire first */
     for (int pass = 0; pass < 2; pass++) {
         for (int qi = 0; qi <= qn; qi++) {
@@ -651,6 +711,8 @@ static int goal_agenda(Task *t, const word *s0, int *rank) {
 
 /* ---------------------------------------------------------------- setup + Python glue */
 
+/* ---------------------------------------------------------------- setup + Python glue */
+
 static int build_index(int nf, int no, const int *off, const int *idx, int **out_off, int **out) {
     int *o_off = calloc(nf + 1, sizeof(int));
     int *o = malloc(sizeof(int) * (off[no] + 1));
@@ -669,11 +731,18 @@ static int build_index(int nf, int no, const int *off, const int *idx, int **out
     return 0;
 }
 
+static void set_goals(Task *t, const int *goal, int ng, int ngn) {
+    t->goal = goal; t->ng = ng; t->ngn = ngn;
+    memset(t->is_goal, 0, t->nf);
+    for (int i = 0; i < ng; i++) t->is_goal[goal[i]] = 1;
+}
+
 static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan, int *search) {
     int nf = t->nf, no = t->no, W = t->W;
     int rc = 4;
     word *s0 = calloc(W, sizeof(word));
     t->is_goal = calloc(nf + 1, 1);
+    t->is_gneg = calloc(nf + 1, 1);
     t->level = malloc(sizeof(int) * (nf + 1));
     t->mark = malloc(sizeof(int) * (nf + 1));
     t->gnext = malloc(sizeof(int) * (nf + 1));
@@ -681,26 +750,33 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
     t->next = malloc(sizeof(int) * (nf + 1));
     t->tmp = malloc(sizeof(int) * (nf + 1));
     t->in_g = malloc(nf + 1);
-    t->g1 = malloc(nf + 1);
+    t->via_goal = calloc(nf + 1, 1);
+    t->hmark = calloc(no + 1, 1);
+    t->help = malloc(sizeof(int) * (no + 1));
     t->op_level = malloc(sizeof(int) * (no + 1));
     t->count = malloc(sizeof(int) * (no + 1));
+    t->pre_cnt = malloc(sizeof(int) * (no + 1));
     t->diff = malloc(sizeof(int) * (no + 1));
     t->ops_now = malloc(sizeof(int) * (no + 1));
     t->zero_pre = malloc(sizeof(int) * (no + 1));
-    t->pre_of_off = t->pre_of = t->add_of_off = t->add_of = NULL;
-    if (!s0 || !t->is_goal || !t->level || !t->mark || !t->gnext || !t->ghead || !t->next ||
-        !t->tmp || !t->in_g || !t->g1 || !t->op_level || !t->count || !t->diff ||
-        !t->ops_now || !t->zero_pre)
+    t->pre_of_off = t->pre_of = t->add_of_off = t->add_of = t->del_of_off = t->del_of = NULL;
+    if (!s0 || !t->is_goal || !t->is_gneg || !t->level || !t->mark || !t->gnext || !t->ghead ||
+        !t->next || !t->tmp || !t->in_g || !t->via_goal || !t->hmark || !t->help ||
+        !t->op_level || !t->count || !t->pre_cnt || !t->diff || !t->ops_now || !t->zero_pre)
         goto done;
     if (build_index(nf, no, t->pre_off, t->pre, &t->pre_of_off, &t->pre_of)) goto done;
     if (build_index(nf, no, t->add_off, t->add, &t->add_of_off, &t->add_of)) goto done;
+    if (build_index(nf, no, t->del_off, t->del, &t->del_of_off, &t->del_of)) goto done;
     t->n_zero = 0;
-    for (int o = 0; o < no; o++)
-        if (t->pre_off[o + 1] == t->pre_off[o]) t->zero_pre[t->n_zero++] = o;
-    for (int i = 0; i < t->ng; i++) t->is_goal[t->goal[i]] = 1;
+    for (int o = 0; o < no; o++) {
+        t->pre_cnt[o] = t->pre_off[o + 1] - t->pre_off[o];
+        if (t->pre_cnt[o] == 0) t->zero_pre[t->n_zero++] = o;
+    }
+    for (int i = 0; i < t->ngn; i++) t->is_gneg[t->gneg[i]] = 1;
+    set_goals(t, t->goal, t->ng, t->ngn);
     for (int i = 0; i < n_init; i++) SET(s0, init[i]);
     *search = 0;
-    int h0 = hff(t, s0, NULL, NULL, -1);
+    int h0 = hff(t, s0, 0, -1);
     if (h0 < 0) { rc = 1; goto done; }
     if (h0 == 0) { rc = 0; *search = 1; goto done; }
     if (mode != 1) {
@@ -723,26 +799,21 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
                 if (rank[i] > r && (nr < 0 || rank[i] < nr)) nr = rank[i];
             int last_stage = nr < 0;
             if (last_stage) {
-                t->goal = full_goal; t->ng = full_ng; t->ngn = full_ngn;
+                set_goals(t, full_goal, full_ng, full_ngn);
             } else {
-                int n = 0;
+                int n = 0, more = 0;
                 for (int i = 0; i < full_ng; i++) if (rank[i] <= nr) sub[n++] = full_goal[i];
-                t->goal = sub; t->ng = n; t->ngn = 0;
-                int more = 0;
                 for (int i = 0; i < full_ng; i++) if (rank[i] > nr) more = 1;
-                if (!more) { last_stage = 1; t->ngn = full_ngn; }
+                if (!more) last_stage = 1;
+                set_goals(t, sub, n, more ? 0 : full_ngn);
             }
-            memset(t->is_goal, 0, nf);
-            for (int i = 0; i < t->ng; i++) t->is_goal[t->goal[i]] = 1;
-            int hs = hff(t, cur, NULL, NULL, -1);
+            int hs = hff(t, cur, 1, -1);
             if (hs < 0) rc = 3;
             else if (hs > 0) rc = ehc(t, cur, hs, plan);
             if (rc != 0 || last_stage) break;
             r = nr;
         }
-        t->goal = full_goal; t->ng = full_ng; t->ngn = full_ngn;
-        memset(t->is_goal, 0, nf);
-        for (int i = 0; i < t->ng; i++) t->is_goal[t->goal[i]] = 1;
+        set_goals(t, full_goal, full_ng, full_ngn);
         free(rank); free(sub); free(cur);
         if (rc == 0 || rc == 4 || mode == 2) goto done;
         plan->n = 0;
@@ -751,13 +822,14 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
     rc = gbfs(t, s0, h0, plan);
 done:
     free(s0);
-    free(t->is_goal); free(t->level); free(t->mark); free(t->gnext); free(t->ghead);
-    free(t->next); free(t->tmp); free(t->in_g); free(t->g1); free(t->op_level);
-    free(t->count); free(t->diff); free(t->ops_now); free(t->zero_pre);
+    free(t->is_goal); free(t->is_gneg); free(t->level); free(t->mark); free(t->gnext);
+    free(t->ghead); free(t->next); free(t->tmp); free(t->in_g); free(t->via_goal);
+    free(t->hmark); free(t->help); free(t->op_level); free(t->count); free(t->pre_cnt);
+    free(t->diff); free(t->ops_now); free(t->zero_pre);
     free(t->pre_of_off); free(t->pre_of); free(t->add_of_off); free(t->add_of);
+    free(t->del_of_off); free(t->del_of);
     return rc;
 }
-
 static int check_buf(Py_buffer *b, const char *name, Py_ssize_t min_len) {
     if (b->itemsize != sizeof(int) || b->len % sizeof(int) != 0) {
         PyErr_Format(PyExc_TypeError, "%s: expected an array('i') buffer", name);
@@ -777,6 +849,8 @@ static PyObject *py_plan(PyObject *self, PyObject *args) {
     if (!PyArg_ParseTuple(args, "iy*y*y*y*y*y*y*y*y*y*y*i", &nf, &b[0], &b[1], &b[2], &b[3],
                           &b[4], &b[5], &b[6], &b[7], &b[8], &b[9], &b[10], &mode))
         return NULL;
+    int cover = (mode >> 4) & 1;
+    mode &= 15;
     PyObject *result = NULL;
     const char *names[11] = {"pre_off", "pre", "neg_off", "neg", "add_off", "add",
                              "del_off", "del", "init", "goal_pos", "goal_neg"};
@@ -785,6 +859,7 @@ static PyObject *py_plan(PyObject *self, PyObject *args) {
     Task t;
     memset(&t, 0, sizeof(t));
     t.nf = nf;
+    t.cover = cover;
     t.no = (int)(b[0].len / sizeof(int)) - 1;
     t.W = nf / 64 + 1;
     t.pre_off = b[0].buf; t.pre = b[1].buf; t.neg_off = b[2].buf; t.neg = b[3].buf;

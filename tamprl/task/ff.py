@@ -35,6 +35,7 @@ dependencies); the Python engine is the fallback when the extension is not built
 from __future__ import annotations
 
 import heapq
+import operator
 import os
 from array import array
 from collections import deque
@@ -61,11 +62,17 @@ class FFPlanner:
     ``mode``: "ehc+gbfs" (FF's default), "gbfs" (best-first only), or "ehc" (no fallback;
     returns ``Unsolvable("ehc failed")`` when stuck, which is *not* a proof).
     The environment variable ``TAMPRL_FF_ENGINE`` overrides "auto".
+
+    ``achievers``: how relaxed-plan extraction breaks ties between achievers of equal
+    difficulty. "cover" (default) takes the one adding the most other open goals of the
+    layer: on the pick-place domains it keeps a shared subgoal (an empty gripper) from
+    being charged to a detour, and FF's plans match Fast Downward's length. "first"
+    takes the lowest index (FF as published); on blocksworld it is faster (bw-25).
     """
 
     name = "ff"
 
-    def __init__(self, engine: str = "auto", mode: str = "ehc+gbfs"):
+    def __init__(self, engine: str = "auto", mode: str = "ehc+gbfs", achievers: str = "cover"):
         if engine == "auto":
             engine = os.environ.get("TAMPRL_FF_ENGINE", "c" if HAVE_C_CORE else "python")
         if engine not in ("c", "python"):
@@ -76,36 +83,43 @@ class FFPlanner:
             )
         if mode not in ("ehc+gbfs", "gbfs", "ehc"):
             raise ValueError(f"unknown FF mode {mode!r}")
+        if achievers not in ("cover", "first"):
+            raise ValueError(f"unknown achiever tie-break {achievers!r} (choose 'cover' or 'first')")
         self.engine = engine
         self.mode = mode
+        self.cover = achievers == "cover"
 
     def plan(self, task: GroundTask) -> Plan | Unsolvable:
         mode = {"ehc+gbfs": 0, "gbfs": 1, "ehc": 2}[self.mode]
         if self.engine == "c":
-            return _plan_c(task, mode)
-        return _PySearch(task).run(mode)
+            return _plan_c(task, mode | (16 if self.cover else 0))
+        return _PySearch(task, self.cover).run(mode)
 
 
 # --------------------------------------------------------------------------- C engine
 
 
 def _csr(lists) -> tuple[array, array]:
+    # the C core does not depend on the order of facts within an operator
     off = array("i", [0])
     idx = array("i")
-    total = 0
     for s in lists:
-        idx.extend(sorted(s))
-        total += len(s)
-        off.append(total)
+        idx.extend(s)
+        off.append(len(idx))
     return off, idx
 
 
 def _plan_c(task: GroundTask, mode: int) -> Plan | Unsolvable:
     ops = task.operators
-    po, pi = _csr([o.pre_pos for o in ops])
-    no, ni = _csr([o.pre_neg for o in ops])
-    ao, ai = _csr([o.add for o in ops])
-    do, di = _csr([o.delete for o in ops])
+    cached = task.__dict__.get("_ff_csr")  # set by grounding.ground()
+    if (cached is not None and len(cached[0]) == len(ops)
+            and all(map(operator.is_, cached[0], ops))):
+        po, pi, no, ni, ao, ai, do, di = cached[1]
+    else:
+        po, pi = _csr([o.pre_pos for o in ops])
+        no, ni = _csr([o.pre_neg for o in ops])
+        ao, ai = _csr([o.add for o in ops])
+        do, di = _csr([o.delete for o in ops])
     status, plan, expanded, evaluated, search = _ffcore.plan(
         len(task.facts), po, pi, no, ni, ao, ai, do, di,
         array("i", sorted(task.init)), array("i", sorted(task.goal_pos)),
@@ -133,7 +147,8 @@ def _result(task, status, plan, expanded, evaluated, search):
 class _PySearch:
     """The reference engine: same algorithm as _ffcore.c, states as Python int bitsets."""
 
-    def __init__(self, task: GroundTask):
+    def __init__(self, task: GroundTask, cover: bool = True):
+        self.cover = cover
         self.nf = nf = len(task.facts)
         ops = task.operators
         self.no = len(ops)
@@ -235,11 +250,22 @@ class _PySearch:
             for g in sorted(G[i]):
                 if mark[g] == i or mark[g] == i + 1:
                     continue
-                best = -1
-                best_d = 0
+                # least difficulty first; among equals, the achiever that also adds the
+                # most other open goals of this layer (else an arbitrary first achiever
+                # of a shared subgoal inflates h and EHC takes detours)
+                best, best_d, best_c = -1, 0, -1
                 for o in self.add_of[g]:
-                    if op_level[o] == i - 1 and (best < 0 or diff[o] < best_d):
-                        best, best_d = o, diff[o]
+                    if op_level[o] != i - 1 or (best >= 0 and diff[o] > best_d):
+                        continue
+                    if not self.cover and best >= 0 and diff[o] == best_d:
+                        continue
+                    c = 0
+                    if self.cover:
+                        for a in self.add[o]:
+                            if in_g[a] and level[a] == i and mark[a] != i and mark[a] != i + 1:
+                                c += 1
+                    if best < 0 or diff[o] < best_d or c > best_c:
+                        best, best_d, best_c = o, diff[o], c
                 h += 1
                 for p in self.pre[best]:
                     if level[p] != 0 and mark[p] != i and not in_g[p]:

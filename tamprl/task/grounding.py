@@ -17,7 +17,11 @@ objects), so planners that break ties by index give the same plan in every proce
 
 from __future__ import annotations
 
-from operator import itemgetter
+import gc
+from array import array
+from bisect import bisect_right
+from itertools import accumulate, chain
+from operator import attrgetter
 
 from .grounded import GroundOperator, GroundTask
 from .pddl_parser import Atom, Domain, Problem
@@ -37,32 +41,38 @@ class GroundingStats:
         return f"GroundingStats(generated={self.generated}, reachable_ops={self.reachable_ops}, facts={self.facts})"
 
 
-def _fmt(atom: Atom, slot: dict[str, int]):
-    """(template, getter): ``template % getter(binding)`` builds the fact string.
+def _compile_atoms(action, fluent, slot, base, arity, oi, N):
+    """A function binding -> (pre ids, neg ids, add ids, del ids) for ``action``: one
+    compiled expression per atom, ``base + sum_k index(arg_k) * N**k``, over the object
+    indices of the binding (a tuple of object names)."""
+    n = len(action.parameters)
 
-    Constants are baked into the template; ``getter`` is an ``itemgetter`` over the
-    binding (C speed), returning a tuple; ``None`` for atoms without variables.
-    """
-    pred, args = atom
-    parts = ["(" + pred]
-    slots = []
-    for a in args:
-        if a.startswith("?"):
-            parts.append("%s")
-            slots.append(slot[a])
-        else:
-            parts.append(a.replace("%", "%%"))
-    template = " ".join(parts) + ")"
-    if not slots:
-        return template % (), None
-    if len(slots) == 1:
-        i = slots[0]
-        return template, lambda b, i=i: (b[i],)
-    return template, itemgetter(*slots)
+    def expr(atom) -> str:
+        pred, args = atom
+        const = base[pred]
+        terms = []
+        m = 1
+        for a in args:
+            if a.startswith("?"):
+                terms.append(f"x{slot[a]}" if m == 1 else f"x{slot[a]}*{m}")
+            else:
+                const += oi[a] * m
+            m *= N
+        return "+".join([str(const)] + terms)
 
+    def tup(atoms) -> str:
+        es = [expr(a) for a in atoms]
+        return "(" + "".join(e + "," for e in es) + ")"
 
-def _inst_all(templates, b) -> tuple[str, ...]:
-    return tuple(t if g is None else t % g(b) for t, g in templates)
+    pre = tup([a for a in action.pre_pos if a[0] in fluent])
+    neg = tup([a for a in action.pre_neg if a[0] in fluent])
+    add = tup(action.add)
+    dele = tup(action.delete)
+    unpack = "".join(f"x{i}=oi[b[{i}]]\n    " for i in range(n))
+    src = f"def _atoms(b, oi=oi):\n    {unpack}return ({pre}, {neg}, {add}, {dele})\n"
+    env: dict = {"oi": oi}
+    exec(src, env)  # noqa: S102 - generated from the parsed domain: integers and names only
+    return env["_atoms"]
 
 
 def _new_op(name, pre, neg, add, dele) -> GroundOperator:
@@ -70,7 +80,13 @@ def _new_op(name, pre, neg, add, dele) -> GroundOperator:
     # (object.__setattr__ per field), a measurable share of grounding 840 operators.
     # Filling __dict__ directly gives the same object.
     op = _object_new(GroundOperator)
-    op.__dict__.update(name=name, pre_pos=pre, pre_neg=neg, add=add, delete=dele, cost=1)
+    d = op.__dict__
+    d["name"] = name
+    d["pre_pos"] = pre
+    d["pre_neg"] = neg
+    d["add"] = add
+    d["delete"] = dele
+    d["cost"] = 1
     return op
 
 
@@ -161,6 +177,18 @@ def _plan_action(action, fluent: set[str], objs_of_type, static_index, static_tr
 
 
 def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None) -> GroundTask:
+    # grounding allocates thousands of small containers and no reference cycles that
+    # matter; the cyclic GC's generation scans would otherwise cost ~20% of the time
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _ground(domain, problem, stats)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _ground(domain: Domain, problem: Problem, stats: GroundingStats | None) -> GroundTask:
     fluent: set[str] = set()
     for a in domain.actions:
         for at in a.add:
@@ -200,34 +228,68 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
         key = tuple(binding[src[i]] if src[i].__class__ is int else src[i] for i in key_pos)
         return idx.get(key, ())
 
-    raw_ops: list[tuple[str, tuple, tuple, tuple, tuple]] = []
-    for action in domain.actions:
+    # ---- dense integer atom ids: id = base[pred] + sum_k index(arg_k) * N**k, so every
+    # ground atom of an operator is one arithmetic expression (compiled per action below)
+    # instead of a formatted string; strings are made only for the facts that survive.
+    oi: dict[str, int] = {}
+    for o in objects:
+        oi[o] = len(oi)
+    for _p, args in init_sorted:
+        for o in args:
+            if o not in oi:
+                oi[o] = len(oi)
+    for a in domain.actions:
+        for at in a.pre_pos + a.pre_neg + a.add + a.delete:
+            for o in at[1]:
+                if not o.startswith("?") and o not in oi:
+                    oi[o] = len(oi)
+    obj_names = list(oi)
+    N = max(1, len(oi))
+    arity: dict[str, int] = {}
+    for p, args in init_sorted:
+        arity.setdefault(p, len(args))
+    for a in domain.actions:
+        for at in a.pre_pos + a.pre_neg + a.add + a.delete:
+            arity.setdefault(at[0], len(at[1]))
+    base: dict[str, int] = {}
+    pred_ranges: list[tuple[int, str, int]] = []
+    nxt = 0
+    for p in sorted(fluent):
+        if p not in arity:
+            continue
+        base[p] = nxt
+        pred_ranges.append((nxt, p, arity[p]))
+        nxt += N ** arity[p]
+
+    def atom_id(p: str, args) -> int | None:
+        b = base.get(p)
+        if b is None or len(args) != arity[p]:
+            return None
+        m = 1
+        for o in args:
+            b += oi[o] * m
+            m *= N
+        return b
+
+    raw_ops: list[tuple] = []  # (action index, binding, pre ids, neg ids, add ids, del ids)
+    heads: list[str] = []
+    for ai, action in enumerate(domain.actions):
         steps, const_ok = _plan_action(action, fluent, objs_of_type, static_index, static_true)
         if not const_ok:
             continue
         slot = {v: i for i, (v, _) in enumerate(action.parameters)}
-        pre_t = [_fmt(a, slot) for a in action.pre_pos if a[0] in fluent]
-        neg_t = [_fmt(a, slot) for a in action.pre_neg if a[0] in fluent]
-        add_t = [_fmt(a, slot) for a in action.add]
-        del_t = [_fmt(a, slot) for a in action.delete]
-        head = "(" + action.name
+        atoms_of = _compile_atoms(action, fluent, slot, base, arity, oi, N)
+        heads.append("(" + action.name)
+        hi = len(heads) - 1
         n = len(action.parameters)
         binding: list[str] = [""] * n
         nsteps = len(steps)
-
-        def emit():
-            b = binding
-            raw_ops.append((
-                head + " " + " ".join(b) + ")" if b else head + ")",
-                _inst_all(pre_t, b),
-                _inst_all(neg_t, b),
-                _inst_all(add_t, b),
-                _inst_all(del_t, b),
-            ))
+        append = raw_ops.append
 
         def rec(depth: int):
             if depth == nsteps:
-                emit()
+                b = tuple(binding)
+                append((hi, b) + atoms_of(b))
                 return
             sl, typeset, typelist, gen, checks = steps[depth]
             if gen is not None:
@@ -260,20 +322,22 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
         rec(0)
 
     # ---- relaxed reachability (counter-based; negative preconditions ignored)
-    init_facts = []
+    init_ids: list[int] = []
     for p, args in init_sorted:
         if p in fluent:
-            init_facts.append("(" + " ".join((p,) + args) + ")")
-    reached: dict[str, int] = {}
-    for f in init_facts:
+            f = atom_id(p, args)
+            if f is not None:
+                init_ids.append(f)
+    reached: dict[int, int] = {}
+    for f in init_ids:
         if f not in reached:
             reached[f] = len(reached)
-    waiting: dict[str, list[int]] = {}
+    waiting: dict[int, list[int]] = {}
     count = []
     queue: list[int] = []
     for i, op in enumerate(raw_ops):
         c = 0
-        for f in op[1]:
+        for f in op[2]:
             if f not in reached:
                 w = waiting.get(f)
                 if w is None:
@@ -291,7 +355,7 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
         i = queue[qi]
         qi += 1
         reachable[i] = True
-        for f in raw_ops[i][3]:
+        for f in raw_ops[i][4]:
             if f not in reached:
                 reached[f] = len(reached)
                 for j in waiting.pop(f, ()):
@@ -299,25 +363,51 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
                     if count[j] == 0:
                         queue.append(j)
 
-    facts = list(reached)
-    index = reached
+    starts = [r[0] for r in pred_ranges]
+
+    def id_str(fid: int) -> str:
+        k = bisect_right(starts, fid) - 1
+        b0, p, ar = pred_ranges[k]
+        x = fid - b0
+        parts = ["(" + p]
+        for _ in range(ar):
+            x, r = divmod(x, N)
+            parts.append(obj_names[r])
+        return " ".join(parts) + ")"
+
+    facts = [id_str(f) for f in reached]
+    index = {f: i for i, f in enumerate(facts)}
+    init_facts = [facts[reached[f]] for f in init_ids]
     operators: list[GroundOperator] = []
-    get = index.__getitem__
-    for i, (name, pre, neg, add, dele) in enumerate(raw_ops):
+    get = reached.__getitem__
+    rget = reached.get
+    new_op = _new_op
+    for i, (hi, b, pre, neg, add, dele) in enumerate(raw_ops):
         if not reachable[i]:
             continue
         pre_s = frozenset(map(get, pre))
-        neg_s = frozenset([index[f] for f in neg if f in index]) if neg else _EMPTY
-        if neg_s and pre_s & neg_s:
-            continue
+        if neg:
+            neg_s = frozenset([x for x in map(rget, neg) if x is not None])
+            if neg_s and pre_s & neg_s:
+                continue
+        else:
+            neg_s = _EMPTY
         add_s = frozenset(map(get, add))
         if dele:
-            del_s = frozenset([index[f] for f in dele if f in index])
+            del_s = frozenset([x for x in map(rget, dele) if x is not None])
             if del_s & add_s:
                 del_s = del_s - add_s
         else:
             del_s = _EMPTY
-        operators.append(_new_op(name, pre_s, neg_s, add_s, del_s))
+        operators.append(new_op(
+            heads[hi] + " " + " ".join(b) + ")" if b else heads[hi] + ")",
+            pre_s, neg_s, add_s, del_s))
+    # CSR arrays for the FF C core (flattened at C speed; see ff._plan_c)
+    csr = []
+    for field in ("pre_pos", "pre_neg", "add", "delete"):
+        sets = list(map(attrgetter(field), operators))
+        csr.append(array("i", accumulate(map(len, sets), initial=0)))
+        csr.append(array("i", list(chain.from_iterable(sets))))
 
     def fact_str(a: Atom) -> str:
         return "(" + " ".join((a[0],) + tuple(a[1])) + ")"
@@ -351,7 +441,7 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
         stats.generated = len(raw_ops)
         stats.reachable_ops = len(operators)
         stats.facts = len(facts)
-    return GroundTask(
+    task = GroundTask(
         facts=facts,
         init=init,
         goal_pos=frozenset(goal_pos),
@@ -359,3 +449,7 @@ def ground(domain: Domain, problem: Problem, stats: GroundingStats | None = None
         goal_neg=frozenset(goal_neg),
         name=problem.name,
     )
+    # ff.py uses these instead of re-deriving them from the operators, after checking
+    # that task.operators still holds exactly these operator objects
+    task.__dict__["_ff_csr"] = (tuple(operators), tuple(csr))
+    return task

@@ -1,4 +1,6 @@
-"""Run a refined plan in MuJoCo and judge the goal from the simulator state."""
+"""Run refined plans in MuJoCo: the per-step control program of each abstract action,
+shared by the plan executor and the expert policy, and the goal judged from the
+simulator state."""
 
 from __future__ import annotations
 
@@ -7,10 +9,61 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamprl.domains.pickplace2d.domain import parse_action
-from tamprl.domains.pickplace2d.sim import PickPlaceSim
+from tamprl.domains.pickplace2d.sim import PickPlaceSim, Tracker, hold_command, retime
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, goal_satisfied
 
 GRIPPER_STEPS = 5  # control steps spent closing or opening the gripper
+
+
+class ActionProgram:
+    """Controls for one refined action, one control step at a time.
+
+    moveto-and-grasp: track the path with the gripper open, then close it;
+    transfer: track with the gripper closed; place-and-retreat: open, then back off.
+    """
+
+    def __init__(self, action: str, traj: np.ndarray):
+        self.action = action
+        name, _ = parse_action(action)
+        self.phases: list[tuple] = []
+        if name == "place-and-retreat":
+            self.phases.append(("grip", False, GRIPPER_STEPS))
+        self.phases.append(("track", traj, name == "transfer"))
+        if name == "moveto-and-grasp":
+            self.phases.append(("grip", True, GRIPPER_STEPS))
+        self._phase = -1
+        self._tracker: Tracker | None = None
+        self._hold: np.ndarray | None = None
+        self._left = 0
+        self.target: np.ndarray | None = None  # reference pose after the next step
+
+    def _next_phase(self, pose: np.ndarray) -> bool:
+        self._phase += 1
+        if self._phase >= len(self.phases):
+            return False
+        kind, arg, closed = self.phases[self._phase]
+        if kind == "track":
+            self._tracker = Tracker(retime(arg, pose), closed)
+        else:
+            self._tracker, self._hold, self._left, self._closed = None, pose.copy(), arg, closed
+        return True
+
+    @property
+    def done(self) -> bool:
+        return self._phase >= len(self.phases)
+
+    def command(self, pose: np.ndarray) -> np.ndarray | None:
+        """The next control, or None when the action is finished."""
+        while True:
+            if self._phase >= 0 and self._tracker is not None and not self._tracker.done:
+                self.target = self._tracker.target
+                return self._tracker.command(pose)
+            if self._phase >= 0 and self._tracker is None and self._left > 0:
+                self._left -= 1
+                self.target = self._hold
+                return hold_command(self._hold, pose, self._closed)
+            if not self._next_phase(pose):
+                return None
 
 
 @dataclass
@@ -23,29 +76,31 @@ class Execution:
     message: str = ""
 
 
+def _pose(sim: PickPlaceSim) -> np.ndarray:
+    return sim.state()["robot_pose"]
+
+
 def execute_plan(problem: PickPlaceProblem, steps, sim: PickPlaceSim | None = None) -> Execution:
-    """Track each refined trajectory with the gripper schedule its schema implies."""
+    """Run every refined action's program in MuJoCo; success is read off the simulator."""
     world = problem.world
     sim = sim or PickPlaceSim(world.n_objects)
     sim.reset(world.robot, world.obj_pos, gripper_closed=False)
     n_steps, err = 0, 0.0
-    poses = [sim.state()["robot_pose"].copy()]
+    poses = [_pose(sim)]
     message = ""
     for step in steps:
+        program = ActionProgram(step.action, step.traj)
+        while (cmd := program.command(_pose(sim))) is not None:
+            sim.step(cmd)
+            n_steps += 1
+            e = program.target - _pose(sim)
+            err = max(err, float(np.hypot(e[0], e[1])))
         name, args = parse_action(step.action)
-        if name == "place-and-retreat":
-            sim.actuate_gripper(False, GRIPPER_STEPS)
-            n_steps += GRIPPER_STEPS
-        out = sim.track(step.traj, gripper_closed=(name == "transfer"))
-        n_steps += out["steps"]
-        err = max(err, out["max_tracking_error"])
         if name == "moveto-and-grasp":
-            sim.actuate_gripper(True, GRIPPER_STEPS)
-            n_steps += GRIPPER_STEPS
             held = sim.held_object()
             if held != int(args[0][3:]):
                 message = message or f"{step.action}: gripper closed on {held!r}, not {args[0]}"
-        poses.append(sim.state()["robot_pose"].copy())
+        poses.append(_pose(sim))
     obj = sim.state()["obj_pos"]
     ok = goal_satisfied(obj, problem.goal)
     if not ok and not message:

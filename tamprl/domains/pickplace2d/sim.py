@@ -35,6 +35,32 @@ def _wrap(angle):
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
 
+def retime(path: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """Dense reference from ``current`` through ``path``: no step moves more than
+    MAX_STEP or turns more than MAX_ROT_STEP. Headings are unwrapped (shortest turn
+    per segment) onto the current heading."""
+    path = np.asarray(path, dtype=np.float64).reshape(-1, 3)
+    cur = np.asarray(current, dtype=np.float64).reshape(3)
+    way = np.vstack([cur, path])
+    dth = _wrap(np.diff(way[:, 2]))
+    way[:, 2] = cur[2] + np.concatenate([[0.0], np.cumsum(dth)])
+    refs = [cur]
+    for a, b in zip(way[:-1], way[1:]):
+        dist = float(np.hypot(*(b[:2] - a[:2])))
+        rot = abs(float(b[2] - a[2]))
+        n = math.ceil(max(dist / g.MAX_STEP, rot / g.MAX_ROT_STEP) - 1e-9)
+        for j in range(1, n + 1):
+            refs.append(a + (b - a) * (j / n))
+    return np.array(refs)
+
+
+def hold_command(target: np.ndarray, pose: np.ndarray, closed: bool) -> np.ndarray:
+    """Control that holds the robot at ``target`` (P control) with the gripper set."""
+    err = np.asarray(target, dtype=np.float64) - pose
+    err[2] = float(_wrap(err[2]))
+    return np.append(TRACK_KP * err, 1.0 if closed else -1.0)
+
+
 class PickPlaceSim:
     """The 2D pick-place world with ``n_objects`` cylinders, in real contact physics.
 
@@ -196,35 +222,15 @@ class PickPlaceSim:
         r[(r < 0) | (r > g.LIDAR_RANGE)] = g.LIDAR_RANGE
         return r
 
-    def _hold_command(self, target: np.ndarray) -> np.ndarray:
-        """Velocity command that holds the robot at ``target`` (P control)."""
-        return TRACK_KP * (target - self._robot_pose())
-
     def actuate_gripper(self, closed: bool, steps: int) -> None:
         """Hold the current pose and open/close the gripper for ``steps`` control steps."""
         hold = self._robot_pose()
         for _ in range(int(steps)):
-            self.step(np.append(self._hold_command(hold), 1.0 if closed else -1.0))
+            self.step(hold_command(hold, self._robot_pose(), closed))
 
     def retime(self, path: np.ndarray) -> np.ndarray:
-        """Dense reference from the current pose through ``path``: no step moves more
-        than MAX_STEP or turns more than MAX_ROT_STEP. Headings are unwrapped
-        (shortest turn per segment) onto the robot's current hinge angle."""
-        path = np.asarray(path, dtype=np.float64).reshape(-1, 3)
-        cur = self._robot_pose()
-        way = np.vstack([cur, path])
-        dth = _wrap(np.diff(way[:, 2]))
-        way[:, 2] = cur[2] + np.concatenate([[0.0], np.cumsum(dth)])
-        refs = [cur]
-        for a, b in zip(way[:-1], way[1:]):
-            dist = float(np.hypot(*(b[:2] - a[:2])))
-            rot = abs(float(b[2] - a[2]))
-            n = math.ceil(max(dist / g.MAX_STEP, rot / g.MAX_ROT_STEP) - 1e-9)
-            if n == 0:
-                continue
-            for j in range(1, n + 1):
-                refs.append(a + (b - a) * (j / n))
-        return np.array(refs)
+        """:func:`retime` from the robot's current pose."""
+        return retime(path, self._robot_pose())
 
     def track(self, path: np.ndarray, gripper_closed: bool, settle_steps: int = 0) -> dict:
         """Follow a planned pose path with a feed-forward + P velocity controller.

@@ -1,0 +1,1 @@
+"""TensorDict keys, replay buffers and their inspection."""

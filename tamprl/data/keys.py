@@ -1,0 +1,17 @@
+"""The one place TensorDict key names live (DESIGN.md)."""
+
+OBSERVATION = "observation"  # state vector
+LIDAR = "lidar"
+PIXELS = "pixels"
+GOAL = "goal"
+ACTION = "action"  # control
+TASK = "task"  # abstract action type index
+TASK_PARAMS = "task_params"  # one index per parameter slot
+TASK_LOGITS = "task_logits"
+ATTENTION = "attention"  # continuous parameterization from the attention module
+DONE = "done"
+SUCCESS = "success"
+EPISODE = "episode"
+PLAN_ID = "plan_id"
+PROBLEM_SEED = "problem_seed"
+EXPERT_OK = ("info", "expert_ok")  # False where the expert could not plan

@@ -1,0 +1,175 @@
+"""The 2D pick-place world as a TorchRL environment.
+
+Observations carry the full planning state (robot pose, object centres, what is held),
+so the expert policy can plan from a TensorDict alone, inside any collector process.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from tamprl.data import keys
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.sim import TRACK_SPEED_MARGIN, PickPlaceSim
+from tamprl.domains.pickplace2d.symbolic import check_object_count, object_names, target_names
+from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, goal_satisfied, sample_problem
+
+# Action in [-1, 1]^4 -> (vx, vy, vtheta) up to the tracker's limits, grip > 0 closes.
+V_LIM = TRACK_SPEED_MARGIN * geo.MAX_STEP / geo.CONTROL_DT
+W_LIM = TRACK_SPEED_MARGIN * geo.MAX_ROT_STEP / geo.CONTROL_DT
+ACTION_SCALE = np.array([V_LIM, V_LIM, W_LIM, 1.0])
+STEPS_PER_OBJECT = 160
+
+
+def obs_dim(n_objects: int) -> int:
+    # robot x, y, cos, sin, gripper closed | object x, y | held one-hot
+    return 5 + 3 * n_objects
+
+
+def goal_dim(n_objects: int) -> int:
+    # target one-hot | target x, y, per object
+    return n_objects * (geo.N_TARGETS + 2)
+
+
+def encode_goal(goal: dict[str, str], n_objects: int) -> np.ndarray:
+    targs = target_names()
+    out = np.zeros((n_objects, geo.N_TARGETS + 2), dtype=np.float32)
+    for o, t in goal.items():
+        i, j = int(o[3:]), targs.index(t)
+        out[i, j] = 1.0
+        out[i, geo.N_TARGETS :] = geo.TARGETS[j]
+    return out.ravel()
+
+
+def decode_goal(goal: np.ndarray, n_objects: int) -> dict[str, str]:
+    g = np.asarray(goal).reshape(n_objects, geo.N_TARGETS + 2)
+    targs = target_names()
+    return {f"can{i}": targs[int(np.argmax(g[i, : geo.N_TARGETS]))] for i in range(n_objects)}
+
+
+def decode_world(obs: np.ndarray, n_objects: int) -> World:
+    """Planner state from an observation vector (inverse of the env's encoding)."""
+    obs = np.asarray(obs, dtype=np.float64)
+    robot = np.array([obs[0], obs[1], np.arctan2(obs[3], obs[2])])
+    obj = obs[5 : 5 + 2 * n_objects].reshape(n_objects, 2)
+    held = obs[5 + 2 * n_objects : 5 + 3 * n_objects]
+    return World(robot, obj.copy(), int(np.argmax(held)) if held.max() > 0.5 else None)
+
+
+class PickPlace2DEnv(EnvBase):
+    """Move ``n_objects`` cylinders onto their targets; success when each is within its
+    radius of its target (judged from the MuJoCo state)."""
+
+    def __init__(self, n_objects: int = 1, max_steps: int | None = None, seed: int = 0, device="cpu"):
+        check_object_count(n_objects)
+        super().__init__(device=device, batch_size=torch.Size([]))
+        self.n_objects = n_objects
+        self.max_steps = max_steps or STEPS_PER_OBJECT * n_objects
+        self.sim = PickPlaceSim(n_objects)
+        self.observation_spec = Composite(
+            {
+                keys.OBSERVATION: Unbounded((obs_dim(n_objects),), dtype=torch.float32),
+                keys.LIDAR: Bounded(0.0, geo.LIDAR_RANGE, (geo.LIDAR_BEAMS,), dtype=torch.float32),
+                keys.GOAL: Unbounded((goal_dim(n_objects),), dtype=torch.float32),
+                keys.PROBLEM_SEED: Unbounded((1,), dtype=torch.int64),
+                "step_count": Unbounded((1,), dtype=torch.int64),
+                keys.SUCCESS: Categorical(2, (1,), dtype=torch.bool),
+            }
+        )
+        self.state_spec = Composite({keys.PROBLEM_SEED: Unbounded((1,), dtype=torch.int64)})
+        self.action_spec = Bounded(-1.0, 1.0, (4,), dtype=torch.float32)
+        self.reward_spec = Unbounded((1,), dtype=torch.float32)
+        self.full_done_spec = Composite(
+            done=Categorical(2, (1,), dtype=torch.bool),
+            terminated=Categorical(2, (1,), dtype=torch.bool),
+            truncated=Categorical(2, (1,), dtype=torch.bool),
+        )
+        self._set_seed(seed)
+        self.problem: PickPlaceProblem | None = None
+        self._steps = 0
+        self._goal_vec = np.zeros(goal_dim(n_objects), dtype=np.float32)
+
+    # -- TorchRL hooks --
+    def _set_seed(self, seed: int | None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        seed = None
+        if tensordict is not None and keys.PROBLEM_SEED in tensordict.keys():
+            s = int(tensordict[keys.PROBLEM_SEED].reshape(-1)[0])
+            seed = s if s >= 0 else None
+        if seed is None:
+            seed = int(self._rng.integers(0, 2**31 - 1))
+        self.reset_to(sample_problem(self.n_objects, seed))
+        return self._observe(reward=None)
+
+    def reset_to(self, problem: PickPlaceProblem) -> None:
+        """Start an episode from a given problem (evaluation, tests)."""
+        self.problem = problem
+        w = problem.world
+        self.sim.reset(w.robot, w.obj_pos, gripper_closed=w.held is not None)
+        self._goal_vec = encode_goal(problem.goal, self.n_objects)
+        self._steps = 0
+        self._dist = self._goal_distance()
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        a = tensordict[keys.ACTION].detach().cpu().numpy().astype(np.float64)
+        self.sim.step(np.clip(a, -1.0, 1.0) * ACTION_SCALE)
+        self._steps += 1
+        dist = self._goal_distance()
+        reward = self._dist - dist  # dense: progress of objects toward their targets
+        self._dist = dist
+        return self._observe(reward=reward)
+
+    # -- helpers --
+    def _goal_distance(self) -> float:
+        targs = target_names()
+        obj = self.sim.state()["obj_pos"]
+        return float(
+            sum(np.linalg.norm(obj[int(o[3:])] - geo.TARGETS[targs.index(t)]) for o, t in self.problem.goal.items())
+        )
+
+    def initial_distance(self) -> float:
+        return float(
+            sum(
+                np.linalg.norm(self.problem.world.obj_pos[int(o[3:])] - geo.TARGETS[target_names().index(t)])
+                for o, t in self.problem.goal.items()
+            )
+        )
+
+    def observation_vector(self) -> np.ndarray:
+        st = self.sim.state()
+        held = np.zeros(self.n_objects, dtype=np.float32)
+        h = self.sim.held_object()
+        if h is not None:
+            held[h] = 1.0
+        x, y, th = st["robot_pose"]
+        return np.concatenate(
+            [[x, y, np.cos(th), np.sin(th), float(st["gripper_closed"])], st["obj_pos"].ravel(), held]
+        ).astype(np.float32)
+
+    def _observe(self, reward: float | None) -> TensorDictBase:
+        success = goal_satisfied(self.sim.state()["obj_pos"], self.problem.goal)
+        truncated = (not success) and self._steps >= self.max_steps
+        out = {
+            keys.OBSERVATION: torch.from_numpy(self.observation_vector()),
+            keys.LIDAR: torch.from_numpy(self.sim.lidar().astype(np.float32)),
+            keys.GOAL: torch.from_numpy(self._goal_vec.copy()),
+            keys.PROBLEM_SEED: torch.tensor([-1 if self.problem.seed is None else self.problem.seed]),
+            "step_count": torch.tensor([self._steps]),
+            keys.SUCCESS: torch.tensor([success]),
+            "done": torch.tensor([success or truncated]),
+            "terminated": torch.tensor([success]),
+            "truncated": torch.tensor([truncated]),
+        }
+        if reward is not None:
+            out["reward"] = torch.tensor([reward], dtype=torch.float32)
+        return TensorDict(out, batch_size=[])
+
+    @property
+    def object_names(self) -> list[str]:
+        return object_names(self.n_objects)

@@ -1,0 +1,58 @@
+"""Abstract-action labels and the hard-coded attention module of the 2D domain.
+
+The attention module maps (observation, abstract action) to a continuous
+parameterization in the frame that matters for the schema (paper 3.2): the object in
+the robot frame for a grasp, the target in the frame of the held object for a transfer
+or a place. It is torch code so the expert labels and the policy use one definition.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.domain import parse_action
+from tamprl.domains.pickplace2d.symbolic import target_names
+
+SCHEMA_NAMES = ("moveto-and-grasp", "transfer", "place-and-retreat")
+SCHEMA_INDEX = {n: i for i, n in enumerate(SCHEMA_NAMES)}
+# Parameter slots: (object, target); moveto-and-grasp has no target.
+PARAM_SLOTS = ("obj", "targ")
+SLOT_USED = torch.tensor([[True, False], [True, True], [True, True]])
+IGNORE = -1  # label of an unused slot
+ATTENTION_DIM = 5
+_TARGETS = torch.tensor(geo.TARGETS, dtype=torch.float32)
+
+
+def label(action: str) -> tuple[int, list[int]]:
+    """"(transfer can1 targ3)" -> (1, [1, 3])"""
+    name, args = parse_action(action)
+    obj = int(args[0][3:])
+    targ = target_names().index(args[1]) if len(args) > 1 else IGNORE
+    return SCHEMA_INDEX[name], [obj, targ]
+
+
+def action_name(task: int, params) -> str:
+    name = SCHEMA_NAMES[int(task)]
+    if name == "moveto-and-grasp":
+        return f"({name} can{int(params[0])})"
+    return f"({name} can{int(params[0])} targ{int(params[1])})"
+
+
+def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """(..., ATTENTION_DIM): displacement in the robot frame (x, y), its length, and the
+    heading's cos/sin relative to the displacement direction."""
+    robot = observation[..., :2]
+    c, s = observation[..., 2], observation[..., 3]
+    objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
+    obj_i = params[..., 0].clamp(0, n_objects - 1).long()
+    targ_i = params[..., 1].clamp(0, geo.N_TARGETS - 1).long()
+    obj = torch.gather(objs, -2, obj_i[..., None, None].expand(*obj_i.shape, 1, 2)).squeeze(-2)
+    targ = _TARGETS.to(observation.device)[targ_i]
+    grasp = task == SCHEMA_INDEX["moveto-and-grasp"]
+    disp = torch.where(grasp[..., None], obj - robot, targ - obj)
+    # into the robot frame
+    dx = c * disp[..., 0] + s * disp[..., 1]
+    dy = -s * disp[..., 0] + c * disp[..., 1]
+    dist = torch.sqrt(dx * dx + dy * dy + 1e-8)
+    return torch.stack([dx, dy, dist, dx / dist, dy / dist], dim=-1)

@@ -1,0 +1,137 @@
+"""The TAMP solver as a TorchRL policy: the expert that supervises π_hi and π_lo.
+
+It reads the planning state from the observation, plans when it has no valid plan
+(new episode, a finished plan that missed the goal, or the robot too far from the
+reference), and writes the tracking control plus the abstract-action labels and the
+attention features. Where it cannot plan, ``("info", "expert_ok")`` is False so the
+transition never reaches a buffer.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from tamprl.data import keys
+from tamprl.domains.pickplace2d import features
+from tamprl.domains.pickplace2d.domain import parse_action
+from tamprl.domains.pickplace2d.env import ACTION_SCALE, decode_goal, decode_world
+from tamprl.domains.pickplace2d.execute import ActionProgram
+from tamprl.domains.pickplace2d.world import PickPlaceProblem
+from tamprl.tamp.solver import TAMPSolver
+
+# Replan when the robot is this far from the reference pose it should have reached.
+DEVIATION_LIMIT = 0.5
+
+
+@dataclass
+class _EnvState:
+    """One environment's plan and where the expert is in it."""
+
+    steps: list = field(default_factory=list)
+    index: int = -1
+    program: ActionProgram | None = None
+    ok: bool = False
+    plan_id: int = -1
+    replans: int = 0
+
+
+class ExpertPolicy(TensorDictModuleBase):
+    """Plans with a :class:`TAMPSolver` and tracks the refined trajectories."""
+
+    def __init__(self, solver: TAMPSolver, n_objects: int, max_replans_per_episode: int = 3):
+        super().__init__()
+        self.solver = solver
+        self.n_objects = n_objects
+        self.max_replans = max_replans_per_episode
+        self.in_keys = [keys.OBSERVATION, keys.GOAL, "step_count", keys.PROBLEM_SEED]
+        self.out_keys = [keys.ACTION, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.EXPERT_OK, keys.PLAN_ID]
+        self._envs: dict[int, _EnvState] = {}
+        self._next_plan_id = 0
+        self.plans = self.failures = 0
+
+    def _plan(self, state: _EnvState, obs: np.ndarray, goal: np.ndarray, seed: int, step: int) -> None:
+        world = decode_world(obs, self.n_objects)
+        problem = PickPlaceProblem(world, decode_goal(goal, self.n_objects), seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sol = self.solver.solve(problem, seed=(max(seed, 0) * 7919 + step) % (2**31))
+        self.plans += 1
+        state.steps, state.index, state.program = sol.steps, -1, None
+        state.ok = sol.solved and len(sol.steps) > 0
+        state.plan_id = self._next_plan_id
+        self._next_plan_id += 1
+        if not state.ok:
+            self.failures += 1
+
+    def _act(self, i: int, obs: np.ndarray, goal: np.ndarray, step: int, seed: int):
+        state = self._envs.get(i)
+        if state is None or step == 0:
+            state = self._envs[i] = _EnvState()
+            self._plan(state, obs, goal, seed, step)
+        pose = np.array([obs[0], obs[1], np.arctan2(obs[3], obs[2])])
+        for _ in range(2):
+            if not state.ok:
+                return None, state
+            cmd = None
+            off_track = state.program is not None and state.program.target is not None and (
+                np.hypot(*(state.program.target[:2] - pose[:2])) > DEVIATION_LIMIT
+            )
+            if not off_track:
+                while cmd is None:
+                    if state.program is None or state.program.done:
+                        state.index += 1
+                        if state.index >= len(state.steps):
+                            break
+                        s = state.steps[state.index]
+                        state.program = ActionProgram(s.action, s.traj)
+                    cmd = state.program.command(pose)
+            if cmd is not None:
+                return cmd, state
+            # the plan is finished or left behind but the episode goes on: plan again
+            if state.replans >= self.max_replans:
+                state.ok = False
+                return None, state
+            state.replans += 1
+            self._plan(state, obs, goal, seed, step)
+        return None, state
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        flat = tensordict.reshape(-1)
+        obs = flat[keys.OBSERVATION].cpu().numpy()
+        goal = flat[keys.GOAL].cpu().numpy()
+        steps = flat["step_count"].reshape(-1).cpu().numpy()
+        seeds = flat[keys.PROBLEM_SEED].reshape(-1).cpu().numpy()
+        B = len(obs)
+        action = np.zeros((B, 4), np.float32)
+        task = np.zeros(B, np.int64)
+        params = np.full((B, len(features.PARAM_SLOTS)), features.IGNORE, np.int64)
+        ok = np.zeros(B, bool)
+        plan_id = np.full(B, -1, np.int64)
+        for b in range(B):
+            cmd, state = self._act(b, obs[b], goal[b], int(steps[b]), int(seeds[b]))
+            plan_id[b] = state.plan_id
+            if cmd is None:
+                continue
+            ok[b] = True
+            action[b] = np.clip(cmd / ACTION_SCALE, -1.0, 1.0)
+            t, p = features.label(state.program.action)
+            task[b], params[b] = t, p
+        task_t = torch.from_numpy(task)
+        params_t = torch.from_numpy(params)
+        att = features.attention(torch.from_numpy(obs), task_t, params_t, self.n_objects)
+        shape = tensordict.batch_size
+        tensordict.set(keys.ACTION, torch.from_numpy(action).reshape(*shape, 4))
+        tensordict.set(keys.TASK, task_t.reshape(shape))
+        tensordict.set(keys.TASK_PARAMS, params_t.reshape(*shape, -1))
+        tensordict.set(keys.ATTENTION, att.reshape(*shape, -1))
+        tensordict.set(keys.EXPERT_OK, torch.from_numpy(ok).reshape(shape))
+        tensordict.set(keys.PLAN_ID, torch.from_numpy(plan_id).reshape(shape))
+        return tensordict
+
+

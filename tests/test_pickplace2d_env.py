@@ -1,0 +1,62 @@
+"""The TorchRL env and the expert policy that runs the TAMP solver inside it."""
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from tamprl.data import keys
+from tamprl.domains.pickplace2d import features
+from tamprl.domains.pickplace2d.env import PickPlace2DEnv, decode_goal, decode_world, encode_goal
+from tamprl.domains.pickplace2d.world import sample_problem
+from tamprl.tamp.expert import ExpertPolicy
+from tamprl.tamp.run import make_solver
+
+
+def test_specs_and_seeding():
+    check_env_specs(PickPlace2DEnv(2, seed=3))
+    env = PickPlace2DEnv(2, seed=3)
+    a = env.reset()
+    b = PickPlace2DEnv(2, seed=3).reset()
+    assert torch.equal(a[keys.OBSERVATION], b[keys.OBSERVATION]) and torch.equal(a[keys.GOAL], b[keys.GOAL])
+    env.set_seed(4)
+    assert not torch.equal(env.reset()[keys.OBSERVATION], a[keys.OBSERVATION])
+
+
+def test_reset_to_a_given_problem_seed():
+    env = PickPlace2DEnv(2, seed=0)
+    td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([17])))
+    prob = sample_problem(2, 17)
+    assert np.allclose(td[keys.OBSERVATION][5:9].numpy(), prob.world.obj_pos.ravel(), atol=1e-6)
+    assert decode_goal(td[keys.GOAL].numpy(), 2) == prob.goal
+
+
+def test_observation_round_trip():
+    env = PickPlace2DEnv(3, seed=1)
+    td = env.reset()
+    w = decode_world(td[keys.OBSERVATION].numpy(), 3)
+    assert np.allclose(w.obj_pos, env.problem.world.obj_pos, atol=1e-5) and w.held is None
+    assert np.allclose(encode_goal(env.problem.goal, 3), td[keys.GOAL].numpy())
+
+
+def test_attention_is_the_object_in_the_robot_frame():
+    obs = torch.tensor([[1.0, 2.0, 0.0, 1.0, 0.0, 1.0, 5.0]])  # robot at (1,2) facing +y, object at (1,5)
+    att = features.attention(obs, torch.tensor([0]), torch.tensor([[0, -1]]), 1)
+    assert torch.allclose(att[0, :3], torch.tensor([3.0, 0.0, 3.0]), atol=1e-4)
+
+
+@pytest.mark.parametrize("n_objects", [1, 2])
+def test_expert_solves_episodes_and_labels_them(n_objects):
+    env = PickPlace2DEnv(n_objects, seed=5)
+    expert = ExpertPolicy(make_solver("pickplace2d"), n_objects)
+    roll = env.rollout(env.max_steps, expert, break_when_any_done=True)
+    assert bool(roll["next", keys.SUCCESS][-1])
+    assert roll[keys.EXPERT_OK].all()
+    # the labels follow the plan's schema order: grasp, transfer, place per object
+    # (the episode ends as soon as the last object is over its target)
+    tasks = roll[keys.TASK].tolist()
+    runs = [t for i, t in enumerate(tasks) if i == 0 or t != tasks[i - 1]]
+    assert runs == [0, 1, 2] * (n_objects - 1) + [0, 1]
+    assert (roll[keys.TASK_PARAMS][roll[keys.TASK] == 0][:, 1] == features.IGNORE).all()
+    assert roll[keys.ACTION].abs().max() <= 1.0
+    assert roll[keys.ATTENTION].shape[-1] == features.ATTENTION_DIM
