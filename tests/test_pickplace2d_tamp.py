@@ -6,19 +6,17 @@ import numpy as np
 import pytest
 
 from tamprl.domains.pickplace2d import geometry as geo
-from tamprl.domains.pickplace2d.domain import PickPlace2DDomain
 from tamprl.domains.pickplace2d.execute import execute_plan
 from tamprl.domains.pickplace2d.schemas import SCHEMAS
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, goal_satisfied, sample_problem
-from tamprl.tamp.solver import TAMPSolver
-from tamprl.task.ff import FFPlanner
+from tamprl.tamp.run import make_solver
 
 warnings.filterwarnings("ignore")
 
 
 @pytest.fixture(scope="module")
 def solver():
-    return TAMPSolver(PickPlace2DDomain(), FFPlanner())
+    return make_solver("pickplace2d")
 
 
 def test_sampler_is_seeded_and_respects_geometry():

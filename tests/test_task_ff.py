@@ -68,7 +68,7 @@ def test_pickplace_plans_have_no_detours(n_objects):
     from tamprl.domains.pickplace2d.symbolic import domain_pddl, problem_pddl
 
     for seed in range(4):
-        plan = FFPlanner().plan(_task(domain_pddl(n_objects), problem_pddl(n_objects, seed=seed)))
+        plan = FFPlanner(achievers="cover").plan(_task(domain_pddl(n_objects), problem_pddl(n_objects, seed=seed)))
         assert len(plan.actions) == 3 * n_objects, plan.actions
 
 

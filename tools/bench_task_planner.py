@@ -28,10 +28,10 @@ def _instances(quick: bool, seed: int):
         symbolic = None
     if symbolic is not None:
         for n in (1, 3, 5) if quick else (1, 2, 3, 4, 5):
-            yield f"pickplace2d-{n}obj", symbolic.domain_pddl(n), symbolic.problem_pddl(n, seed=seed)
+            yield f"pickplace2d-{n}obj", symbolic.domain_pddl(n), symbolic.problem_pddl(n, seed=seed), "cover"
     for n in (5, 10, 20) if quick else (5, 10, 15, 20, 25):
         d, p = gen.blocksworld(n, seed)
-        yield f"blocksworld-{n}", d, p
+        yield f"blocksworld-{n}", d, p, "first"
 
 
 def _ff_once(dtext, ptext, achievers: str = "cover"):
@@ -71,11 +71,11 @@ def main(argv=None) -> int:
           f"{repeats} (FF) / {fd_repeats} (FD) runs; seed {args.seed}")
     print(hdr)
     print("-" * len(hdr))
-    for name, d, p in _instances(args.quick, args.seed):
+    for name, d, p, achievers in _instances(args.quick, args.seed):
         parse_t, gs_t = [], []
         res = None
         for _ in range(repeats):
-            a, b, res, n_ops = _ff_once(d, p)
+            a, b, res, n_ops = _ff_once(d, p, achievers)
             parse_t.append(a)
             gs_t.append(b)
         ff_parse = statistics.median(parse_t) * 1e3

@@ -42,7 +42,9 @@ def make_solver(domain_name: str, planner: str = "ff", qp_solver: str | None = N
     from tamprl.task.planners import get_planner
 
     sco = SCOConfig() if qp_solver is None else SCOConfig(qp_solver=qp_solver)
-    return TAMPSolver(get_domain(domain_name), get_planner(planner), TAMPConfig(sco=sco))
+    domain = get_domain(domain_name)
+    options = getattr(domain, "planner_options", {}).get(planner, {})
+    return TAMPSolver(domain, get_planner(planner, **options), TAMPConfig(sco=sco))
 
 
 def plan_and_execute(solver: TAMPSolver, n_objects: int, seed: int, sim=None) -> PlanRun:

@@ -30,6 +30,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("domain", help="domain PDDL file")
     p.add_argument("problem", help="problem PDDL file")
     p.add_argument("--planner", default="ff", help="ff (default) or fast-downward")
+    p.add_argument("--achievers", default="first", choices=("first", "cover"),
+                   help="FF relaxed-plan tie-break: first (FF as published) or cover (see FFPlanner)")
     return p
 
 
@@ -63,7 +65,7 @@ def _run(args) -> int:
     from .planners import UnknownPlannerError, get_planner
 
     try:
-        planner = get_planner(args.planner)
+        planner = get_planner(args.planner, **({"achievers": args.achievers} if args.planner == "ff" else {}))
     except UnknownPlannerError as e:
         _err(str(e))
         return EXIT_BAD_INPUT

@@ -64,15 +64,16 @@ class FFPlanner:
     The environment variable ``TAMPRL_FF_ENGINE`` overrides "auto".
 
     ``achievers``: how relaxed-plan extraction breaks ties between achievers of equal
-    difficulty. "cover" (default) takes the one adding the most other open goals of the
-    layer: on the pick-place domains it keeps a shared subgoal (an empty gripper) from
-    being charged to a detour, and FF's plans match Fast Downward's length. "first"
-    takes the lowest index (FF as published); on blocksworld it is faster (bw-25).
+    difficulty. "first" (default) takes the lowest index (FF as published). "cover"
+    takes the one adding the most other open goals of the layer: on the pick-place
+    domains it keeps a shared subgoal (an empty gripper) from being charged to a detour,
+    and FF's plans match Fast Downward's length (the TAMP loop uses it there); on
+    blocksworld it is slower (bw-20 median 47 ms vs 25 ms, see tools/bench_task_planner.py).
     """
 
     name = "ff"
 
-    def __init__(self, engine: str = "auto", mode: str = "ehc+gbfs", achievers: str = "cover"):
+    def __init__(self, engine: str = "auto", mode: str = "ehc+gbfs", achievers: str = "first"):
         if engine == "auto":
             engine = os.environ.get("TAMPRL_FF_ENGINE", "c" if HAVE_C_CORE else "python")
         if engine not in ("c", "python"):
@@ -147,7 +148,7 @@ def _result(task, status, plan, expanded, evaluated, search):
 class _PySearch:
     """The reference engine: same algorithm as _ffcore.c, states as Python int bitsets."""
 
-    def __init__(self, task: GroundTask, cover: bool = True):
+    def __init__(self, task: GroundTask, cover: bool = False):
         self.cover = cover
         self.nf = nf = len(task.facts)
         ops = task.operators

@@ -57,6 +57,9 @@ def _lerp(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
 class PickPlace2DDomain:
     name = "pickplace2d"
     schemas = SCHEMAS
+    # FF's cover tie-break gives one grasp, transfer and place per object here (with
+    # the published one FF detours through spare targets: bad demonstrations).
+    planner_options = {"ff": {"achievers": "cover"}}
 
     # -- task planning --
     def ground_task(self, world: World, extra: frozenset[str], goal: tuple[str, ...]) -> GroundTask:

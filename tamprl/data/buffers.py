@@ -1,0 +1,71 @@
+"""The supervision datasets: TorchRL replay buffers on memmap storage.
+
+``D_task`` holds what π_hi learns from (observation, goal, abstract-action labels),
+``D_motion`` what π_lo learns from (observation, abstract action, attention, control).
+Each is saved with the buffer's own ``dumps``, so plain TorchRL reads it back:
+``TensorDictReplayBuffer(storage=LazyMemmapStorage(N)).loads(path)``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
+
+from tamprl.data import keys
+
+TASK_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL, keys.TASK, keys.TASK_PARAMS, keys.PLAN_ID)
+MOTION_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.ACTION)
+BUFFER_NAMES = ("task", "motion", "neg")
+
+
+def make_buffer(capacity: int, batch_size: int = 256) -> TensorDictReplayBuffer:
+    return TensorDictReplayBuffer(storage=LazyMemmapStorage(capacity), batch_size=batch_size)
+
+
+def supervision(frames: TensorDictBase) -> tuple[TensorDictBase, TensorDictBase]:
+    """Rows the expert vouched for, split into the task and the motion dataset's keys."""
+    frames = frames.reshape(-1)
+    ok = frames[keys.EXPERT_OK].reshape(-1)
+    good = frames[ok]
+    return good.select(*TASK_KEYS).clone(), good.select(*MOTION_KEYS).clone()
+
+
+def save_buffer(buffer: TensorDictReplayBuffer, path: str | os.PathLike) -> None:
+    """``buffer.dumps`` into a sibling folder, then swap it in: a kill mid-write leaves
+    the previous copy intact."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    old = path.with_name(path.name + ".old")
+    shutil.rmtree(tmp, ignore_errors=True)
+    buffer.dumps(tmp)
+    if path.exists():
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(path, old)
+    os.replace(tmp, path)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def load_buffer(path: str | os.PathLike, capacity: int, batch_size: int = 256) -> TensorDictReplayBuffer:
+    path = Path(path)
+    if not path.exists() and path.with_name(path.name + ".old").exists():
+        path = path.with_name(path.name + ".old")  # killed between the two renames
+    if not (path / "buffer_metadata.json").exists():
+        raise FileNotFoundError(f"{path}: not a saved replay buffer (no buffer_metadata.json)")
+    buffer = make_buffer(capacity, batch_size)
+    buffer.loads(path)
+    return buffer
+
+
+def label_counts(buffer: TensorDictReplayBuffer, names: tuple[str, ...]) -> dict[str, int]:
+    n = len(buffer)
+    if n == 0:
+        return {}
+    task = buffer[:n][keys.TASK].reshape(-1)
+    counts = torch.bincount(task, minlength=len(names))
+    return {name: int(c) for name, c in zip(names, counts)}

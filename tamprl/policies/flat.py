@@ -1,0 +1,21 @@
+"""Flat imitation baseline: one network from observation + goal to control."""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictModuleBase
+
+from tamprl.data import keys
+from tamprl.policies.mlp import mlp, scaled
+
+
+class FlatPolicy(TensorDictModuleBase):
+    def __init__(self, obs_dim: int, lidar_dim: int, goal_dim: int, action_dim: int, hidden=(96, 96)):
+        super().__init__()
+        self.in_keys = [keys.OBSERVATION, keys.LIDAR, keys.GOAL]
+        self.out_keys = [keys.ACTION]
+        self.net = mlp(obs_dim + lidar_dim + goal_dim, action_dim, hidden)
+
+    def forward(self, td):
+        td.set(keys.ACTION, torch.tanh(self.net(scaled(*(td.get(k) for k in self.in_keys)))))
+        return td

@@ -1,0 +1,51 @@
+"""π_lo: an attention module maps (observation, abstract action) to a continuous
+parameterization; one control network per action schema maps it, with the
+observation, to a control, gated by the chosen schema (paper 3.2)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+
+from tamprl.data import keys
+from tamprl.policies.mlp import mlp, scaled
+
+
+class AttentionModule(TensorDictModuleBase):
+    """Hard-coded frame transform for state observations (a learned module for pixels
+    takes this slot later): ``fn(observation, task, task_params) -> attention``."""
+
+    def __init__(self, fn: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]):
+        super().__init__()
+        self.fn = fn
+        self.in_keys = [keys.OBSERVATION, keys.TASK, keys.TASK_PARAMS]
+        self.out_keys = [keys.ATTENTION]
+
+    def forward(self, td):
+        td.set(keys.ATTENTION, self.fn(td.get(keys.OBSERVATION), td.get(keys.TASK), td.get(keys.TASK_PARAMS)))
+        return td
+
+
+class MotionPolicy(TensorDictModuleBase):
+    """One control MLP per schema; every net runs and the chosen one's output is kept
+    (cheaper than gathering per-sample weights for these small nets)."""
+
+    def __init__(self, obs_dim: int, lidar_dim: int, attention_dim: int, action_dim: int, n_types: int,
+                 hidden: tuple[int, ...] = (64, 64)):
+        super().__init__()
+        self.in_keys = [keys.OBSERVATION, keys.LIDAR, keys.ATTENTION, keys.TASK]
+        self.out_keys = [keys.ACTION]
+        self.nets = nn.ModuleList(mlp(obs_dim + lidar_dim + attention_dim, action_dim, hidden) for _ in range(n_types))
+
+    def controls(self, td) -> torch.Tensor:
+        x = torch.cat([scaled(td.get(keys.OBSERVATION), td.get(keys.LIDAR)), td.get(keys.ATTENTION)], dim=-1)
+        out = torch.stack([net(x) for net in self.nets], dim=-2)  # (..., n_types, action_dim)
+        task = td.get(keys.TASK).long().clamp(0, len(self.nets) - 1)
+        return torch.gather(out, -2, task[..., None, None].expand(*task.shape, 1, out.shape[-1])).squeeze(-2)
+
+    def forward(self, td):
+        td.set(keys.ACTION, torch.tanh(self.controls(td)))
+        return td

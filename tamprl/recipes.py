@@ -1,0 +1,139 @@
+"""Recipe YAML -> validated dataclasses. Unknown keys, wrong types and bad values get
+an error naming the file and the key."""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+
+class RecipeError(ValueError):
+    pass
+
+
+@dataclass
+class CollectConfig:
+    episodes_per_round: int = 8  # expert episodes collected before each training round
+    workers: int = 1  # env processes (TorchRL ParallelEnv when > 1)
+
+
+@dataclass
+class TrainConfig:
+    rounds: int = 10
+    steps_per_round: int = 200
+    batch_size: int = 256
+    task_lr: float = 1e-3  # paper, appendix B (2D)
+    task_l2: float = 4e-4
+    motion_lr: float = 2e-4
+    motion_l2: float = 1e-4
+    time_budget_min: float = 60.0
+
+
+@dataclass
+class EvalConfig:
+    episodes: int = 20
+    seed: int = 1_000_000  # held-out problem seeds start here; training seeds never reach it
+
+
+@dataclass
+class PolicyConfig:
+    kind: str = "hierarchical"  # or "flat"
+    task_hidden: list[int] = field(default_factory=lambda: [96, 96])
+    motion_hidden: list[int] = field(default_factory=lambda: [64, 64])
+
+
+@dataclass
+class BufferConfig:
+    capacity: int = 500_000
+
+
+@dataclass
+class Recipe:
+    domain: str = "pickplace2d"
+    objects: int = 1
+    seed: int = 0
+    collect: CollectConfig = field(default_factory=CollectConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    buffers: BufferConfig = field(default_factory=BufferConfig)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _build(cls, data: dict, where: str, path: str):
+    if not isinstance(data, dict):
+        raise RecipeError(f"{path}: {where or 'the recipe'} must be a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise RecipeError(f"{path}: unknown key {where + '.' if where else ''}{unknown[0]}; known: {', '.join(sorted(names))}")
+    kwargs = {}
+    for name, value in data.items():
+        key = f"{where}.{name}" if where else name
+        hint = hints[name]
+        if dataclasses.is_dataclass(hint):
+            kwargs[name] = _build(hint, value, key, path)
+            continue
+        kwargs[name] = _check(value, hint, key, path)
+    return cls(**kwargs)
+
+
+def _check(value, hint, key: str, path: str):
+    origin = typing.get_origin(hint)
+    if origin in (list,):
+        (inner,) = typing.get_args(hint)
+        if not isinstance(value, list):
+            raise RecipeError(f"{path}: {key} must be a list, got {value!r}")
+        return [_check(v, inner, f"{key}[{i}]", path) for i, v in enumerate(value)]
+    if hint is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if hint is float and isinstance(value, str):
+        try:
+            return float(value)  # YAML reads 1e-3 as a string
+        except ValueError:
+            pass
+    if not isinstance(value, hint) or (hint is int and isinstance(value, bool)):
+        raise RecipeError(f"{path}: {key} must be {hint.__name__}, got {value!r}")
+    return value
+
+
+def _override(data: dict, dotted: str, raw: str, path: str) -> None:
+    if "=" not in dotted:
+        raise RecipeError(f"override {dotted!r} must look like key=value (e.g. train.rounds=5)")
+    key, _, val = dotted.partition("=")
+    node = data
+    parts = key.split(".")
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise RecipeError(f"{path}: override {key}: {p} is not a section")
+    node[parts[-1]] = yaml.safe_load(val)
+
+
+def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
+    path = Path(path)
+    if not path.exists():
+        raise RecipeError(f"{path}: recipe not found")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise RecipeError(f"{path}: not valid YAML: {exc}") from None
+    for o in overrides:
+        _override(data, o, "", str(path))
+    recipe = _build(Recipe, data, "", str(path))
+    from tamprl.domains import KNOWN_DOMAINS
+
+    if recipe.domain not in KNOWN_DOMAINS:
+        raise RecipeError(f"{path}: domain: unknown domain {recipe.domain!r}; known: {', '.join(KNOWN_DOMAINS)}")
+    if not 1 <= recipe.objects <= 5:
+        raise RecipeError(f"{path}: objects: pickplace2d supports 1 to 5 objects, got {recipe.objects}")
+    if recipe.policy.kind not in ("hierarchical", "flat"):
+        raise RecipeError(f"{path}: policy.kind must be 'hierarchical' or 'flat', got {recipe.policy.kind!r}")
+    return recipe

@@ -1,0 +1,280 @@
+"""Imitation of TAMP without feedback (paper 3.2, appendix B), the TorchRL way.
+
+Each round: a TorchRL ``Collector`` runs the expert (the TAMP solver as a policy) in the
+env and extends the task and motion buffers; then π_hi and π_lo train on them; then the
+policy is evaluated on held-out seeded problems. Buffers and checkpoints are written
+atomically after every round, so a killed run resumes where its last round ended.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from tamprl.data import buffers as B
+from tamprl.data import keys
+from tamprl.domains.pickplace2d import features
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.env import PickPlace2DEnv, goal_dim, obs_dim
+from tamprl.objectives import MotionImitationLoss, TaskImitationLoss
+from tamprl.policies import FlatPolicy, HierarchicalPolicy, MotionPolicy, TaskPolicy
+from tamprl.policies.motion_policy import AttentionModule
+from tamprl.recipes import Recipe
+
+CHECKPOINT = "checkpoint.pt"
+
+
+def build_policy(recipe: Recipe):
+    """The recipe's policy: HierarchicalPolicy (π_lo ∘ π_hi) or FlatPolicy."""
+    n = recipe.objects
+    if recipe.policy.kind == "flat":
+        return FlatPolicy(obs_dim(n), geo.LIDAR_BEAMS, goal_dim(n), 4, tuple(recipe.policy.task_hidden))
+    task = TaskPolicy(
+        obs_dim(n), goal_dim(n), len(features.SCHEMA_NAMES), (n, geo.N_TARGETS), features.SLOT_USED,
+        tuple(recipe.policy.task_hidden),
+    )
+    attention = AttentionModule(lambda o, t, p: features.attention(o, t, p, n))
+    motion = MotionPolicy(
+        obs_dim(n), geo.LIDAR_BEAMS, features.ATTENTION_DIM, 4, len(features.SCHEMA_NAMES),
+        tuple(recipe.policy.motion_hidden),
+    )
+    return HierarchicalPolicy(task, attention, motion)
+
+
+def _atomic_torch_save(obj, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+@dataclass
+class EvalResult:
+    success_rate: float
+    distance_reduced: float  # percent reduction of summed object-target distance
+    mean_length: float  # over successful episodes
+    episodes: int
+
+    def to_dict(self) -> dict:
+        return {
+            "success_rate": self.success_rate,
+            "distance_reduced": self.distance_reduced,
+            "mean_length": self.mean_length,
+            "episodes": self.episodes,
+        }
+
+
+@torch.no_grad()
+def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = False) -> EvalResult:
+    """Roll the learned policy out on problems seeded seed, seed+1, ...: no planner."""
+    env = PickPlace2DEnv(n_objects, seed=seed)
+    succ, reduced, lengths = 0, [], []
+    for i in tqdm(range(episodes), desc="eval", leave=False, disable=not progress):
+        td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed + i])))
+        d0 = env.initial_distance()
+        roll = env.rollout(env.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
+        ok = bool(roll["next", keys.SUCCESS].any())
+        succ += ok
+        reduced.append(100.0 * (d0 - env._goal_distance()) / max(d0, 1e-9))
+        if ok:
+            lengths.append(roll.shape[0])
+    return EvalResult(succ / episodes, float(np.mean(reduced)), float(np.mean(lengths)) if lengths else float("nan"), episodes)
+
+
+class Trainer:
+    def __init__(self, recipe: Recipe, run_dir: str | Path, progress: bool = True):
+        self.recipe = recipe
+        self.run_dir = Path(run_dir)
+        self.progress = progress
+        torch.manual_seed(recipe.seed)
+        self.policy = build_policy(recipe)
+        if isinstance(self.policy, HierarchicalPolicy):
+            self.task_loss = TaskImitationLoss(self.policy.task_policy)
+            self.motion_loss = MotionImitationLoss(self.policy.motion_policy)
+            t = recipe.train
+            self.task_opt = torch.optim.Adam(self.policy.task_policy.parameters(), lr=t.task_lr, weight_decay=t.task_l2)
+            self.motion_opt = torch.optim.Adam(
+                self.policy.motion_policy.parameters(), lr=t.motion_lr, weight_decay=t.motion_l2
+            )
+        else:
+            self.task_loss = None
+            self.motion_opt = torch.optim.Adam(
+                self.policy.parameters(), lr=recipe.train.motion_lr, weight_decay=recipe.train.motion_l2
+            )
+        cap = recipe.buffers.capacity
+        self.task_buffer = B.make_buffer(cap, recipe.train.batch_size)
+        self.motion_buffer = B.make_buffer(cap, recipe.train.batch_size)
+        self.round = 0
+        self.elapsed = 0.0  # wall-clock seconds over all sessions of this run
+        self.history: list[dict] = []
+        self.episodes_collected = 0
+        self._maybe_resume()
+
+    # -- state on disk --
+    def _maybe_resume(self) -> None:
+        ck = self.run_dir / CHECKPOINT
+        if not ck.exists():
+            return
+        state = torch.load(ck, weights_only=False)
+        if state.get("recipe", {}).get("objects") != self.recipe.objects:
+            raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {self.recipe.objects}")
+        self.policy.load_state_dict(state["policy"])
+        self.motion_opt.load_state_dict(state["motion_opt"])
+        if self.task_loss is not None:
+            self.task_opt.load_state_dict(state["task_opt"])
+        self.round, self.elapsed, self.history = state["round"], state["elapsed"], state["history"]
+        self.episodes_collected = state.get("episodes_collected", 0)
+        cap, bs = self.recipe.buffers.capacity, self.recipe.train.batch_size
+        self.task_buffer = B.load_buffer(self.run_dir / "buffers" / "task", cap, bs)
+        self.motion_buffer = B.load_buffer(self.run_dir / "buffers" / "motion", cap, bs)
+
+    def save(self) -> None:
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        B.save_buffer(self.task_buffer, self.run_dir / "buffers" / "task")
+        B.save_buffer(self.motion_buffer, self.run_dir / "buffers" / "motion")
+        state = {
+            "recipe": self.recipe.to_dict(),
+            "policy": self.policy.state_dict(),
+            "motion_opt": self.motion_opt.state_dict(),
+            "round": self.round,
+            "elapsed": self.elapsed,
+            "history": self.history,
+            "episodes_collected": self.episodes_collected,
+            "domain": self.recipe.domain,
+        }
+        if self.task_loss is not None:
+            state["task_opt"] = self.task_opt.state_dict()
+        _atomic_torch_save(state, self.run_dir / CHECKPOINT)
+
+    # -- the three phases of a round --
+    def collect(self) -> dict:
+        from torchrl.collectors import Collector
+
+        from tamprl.tamp.expert import ExpertPolicy
+        from tamprl.tamp.run import make_solver
+
+        n = self.recipe.objects
+        env = PickPlace2DEnv(n, seed=self.recipe.seed * 100_003 + self.round)
+        expert = ExpertPolicy(make_solver(self.recipe.domain), n)
+        collector = Collector(env, expert, frames_per_batch=env.max_steps, total_frames=-1)
+        want = self.recipe.collect.episodes_per_round
+        episodes = frames = kept = 0
+        bar = tqdm(total=want, desc=f"round {self.round + 1}: expert episodes", leave=False, disable=not self.progress)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for batch in collector:
+                task_td, motion_td = B.supervision(batch)
+                if len(task_td):
+                    self.task_buffer.extend(task_td)
+                    self.motion_buffer.extend(motion_td)
+                done = int(batch["next", "done"].sum())
+                episodes += done
+                frames += batch.numel()
+                kept += len(task_td)
+                bar.update(done)
+                if episodes >= want:
+                    break
+        collector.shutdown()
+        bar.close()
+        self.episodes_collected += episodes
+        return {"episodes": episodes, "frames": frames, "kept": kept, "plans": expert.plans, "expert_failures": expert.failures}
+
+    def fit(self, steps: int) -> dict:
+        self.policy.train()
+        losses = {"loss_task": [], "loss_motion": [], "accuracy_task": []}
+        for _ in tqdm(range(steps), desc=f"round {self.round + 1}: training", leave=False, disable=not self.progress):
+            if self.task_loss is not None:
+                out = self.task_loss(self.task_buffer.sample())
+                self.task_opt.zero_grad()
+                out["loss_task"].backward()
+                self.task_opt.step()
+                losses["loss_task"].append(float(out["loss_task"].detach()))
+                losses["accuracy_task"].append(float(out["accuracy_task"]))
+                out = self.motion_loss(self.motion_buffer.sample())
+                loss = out["loss_motion"]
+            else:
+                batch = self.motion_buffer.sample()
+                expert = batch[keys.ACTION].clone()
+                loss = ((self.policy(batch)[keys.ACTION] - expert) ** 2).mean()
+            self.motion_opt.zero_grad()
+            loss.backward()
+            self.motion_opt.step()
+            losses["loss_motion"].append(float(loss))
+        self.policy.eval()
+        return {k: float(np.mean(v)) for k, v in losses.items() if v}
+
+    def run(self, logger=None) -> list[dict]:
+        r = self.recipe
+        start = time.perf_counter() - self.elapsed
+        while self.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.time_budget_min:
+            stats = self.collect()
+            stats.update(self.fit(r.train.steps_per_round))
+            ev = evaluate(self.policy, r.objects, r.eval.episodes, r.eval.seed)
+            self.round += 1
+            self.elapsed = time.perf_counter() - start
+            evd = {("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}
+            row = {"round": self.round, "wall_s": round(self.elapsed, 1), **stats, **evd,
+                   "task_buffer": len(self.task_buffer), "motion_buffer": len(self.motion_buffer)}
+            self.history.append(row)
+            if logger is not None:
+                for k, v in row.items():
+                    if isinstance(v, (int, float)) and k != "round":
+                        logger.log_scalar(k, v, step=self.round)
+            if self.progress:
+                tqdm.write(
+                    f"round {self.round}/{r.train.rounds}  {self.elapsed / 60:.1f} min  episodes {self.episodes_collected}  "
+                    f"buffer {len(self.motion_buffer)}  task loss {row.get('loss_task', float('nan')):.3f}  "
+                    f"motion loss {row['loss_motion']:.4f}  eval success {ev.success_rate:.0%}"
+                )
+            self.save()
+            self.plot()
+        return self.history
+
+    def plot(self) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        if not self.history:
+            return
+        t = [h["wall_s"] / 60 for h in self.history]
+        s = [100 * h["success_rate"] for h in self.history]
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        ax.plot(t, s, "o-")
+        ax.set_xlabel("wall-clock minutes")
+        ax.set_ylabel("held-out success %")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+        ax.set_title(f"{self.recipe.domain}, {self.recipe.objects} object(s), {self.recipe.policy.kind}", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(self.run_dir / "success_vs_time.png", dpi=110)
+        plt.close(fig)
+        (self.run_dir / "history.json").write_text(json.dumps(self.history, indent=1))
+
+
+def load_policy(checkpoint: str | Path):
+    """(policy, recipe) from a checkpoint written by :class:`Trainer`."""
+    from tamprl.recipes import _build
+
+    path = Path(checkpoint)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: checkpoint not found")
+    try:
+        state = torch.load(path, weights_only=False)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file gets the same clear message
+        raise ValueError(f"{path}: not a tamprl checkpoint ({exc.__class__.__name__})") from None
+    if not isinstance(state, dict) or "recipe" not in state or "policy" not in state:
+        raise ValueError(f"{path}: not a tamprl checkpoint (no recipe/policy)")
+    recipe = _build(Recipe, state["recipe"], "", str(path))
+    policy = build_policy(recipe)
+    policy.load_state_dict(state["policy"])
+    policy.eval()
+    return policy, recipe
