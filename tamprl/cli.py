@@ -88,9 +88,105 @@ def _task_plan_main(argv: list[str]) -> int:
     return task_plan_main(argv)
 
 
+def _train_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(
+        prog="tamprl train",
+        description="Collect TAMP supervision, train π_hi and π_lo, evaluate on held-out problems.",
+    )
+    parser.add_argument("recipe", help="recipe YAML, e.g. recipes/smoke.yaml")
+    parser.add_argument("--out", required=True, metavar="RUN_DIR", help="run folder (resumed if it holds a checkpoint)")
+    parser.add_argument("overrides", nargs="*", help="key=value overrides, e.g. train.rounds=5")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+    from tamprl.recipes import RecipeError, load_recipe
+
+    try:
+        recipe = load_recipe(args.recipe, args.overrides)
+    except RecipeError as exc:
+        print(f"tamprl train: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    from torchrl.record.loggers.csv import CSVLogger
+
+    from tamprl.train import Trainer
+
+    try:
+        trainer = Trainer(recipe, args.out, progress=not args.quiet)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"tamprl train: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if trainer.round:
+        print(f"resuming {args.out} at round {trainer.round} ({trainer.elapsed / 60:.1f} min so far)", file=sys.stderr)
+    logger = CSVLogger(exp_name="logs", log_dir=args.out)
+    try:
+        from torchrl.record.loggers.tensorboard import TensorboardLogger
+
+        import tensorboard  # noqa: F401
+
+        logger = [logger, TensorboardLogger(exp_name="tb", log_dir=args.out)]
+    except ImportError:
+        pass
+    history = trainer.run(logger=_Fanout(logger) if isinstance(logger, list) else logger)
+    last = history[-1] if history else {}
+    print(json.dumps({"run_dir": args.out, "rounds": trainer.round, **{k: last.get(k) for k in ("success_rate", "distance_reduced", "wall_s")}}))
+    return EXIT_OK
+
+
+class _Fanout:
+    def __init__(self, loggers):
+        self.loggers = loggers
+
+    def log_scalar(self, name, value, step=None):
+        for lg in self.loggers:
+            lg.log_scalar(name, value, step=step)
+
+
+def _eval_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="tamprl eval", description="Roll a learned policy out (no planner).")
+    parser.add_argument("checkpoint")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=1_000_000, help="first held-out problem seed")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    from tamprl.train import evaluate, load_policy
+
+    try:
+        policy, recipe = load_policy(args.checkpoint)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"tamprl eval: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json)
+    out = {"checkpoint": args.checkpoint, "objects": recipe.objects, "policy": recipe.policy.kind, **res.to_dict()}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"{args.checkpoint}: success {100 * res.success_rate:.1f}% over {res.episodes} episodes, "
+            f"distance reduced {res.distance_reduced:.1f}%, mean length {res.mean_length:.1f}"
+        )
+    return EXIT_OK
+
+
+def _inspect_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="tamprl inspect", description="Summarize a saved replay buffer.")
+    parser.add_argument("buffer", help="RUN_DIR/buffers/<name>")
+    parser.add_argument("--rows", type=int, default=3)
+    args = parser.parse_args(argv)
+    from tamprl.data.inspect import inspect_buffer
+
+    try:
+        print(inspect_buffer(args.buffer, args.rows))
+    except FileNotFoundError as exc:
+        print(f"tamprl inspect: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
 COMMANDS = {
     "plan": (_plan_main, "solve and execute a sampled TAMP problem"),
     "task-plan": (_task_plan_main, "run the task planner on PDDL files"),
+    "train": (_train_main, "collect supervision and train a policy from a recipe"),
+    "eval": (_eval_main, "evaluate a trained checkpoint"),
+    "inspect": (_inspect_main, "summarize a saved replay buffer"),
 }
 
 

@@ -89,10 +89,11 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
 
 
 class Trainer:
-    def __init__(self, recipe: Recipe, run_dir: str | Path, progress: bool = True):
+    def __init__(self, recipe: Recipe, run_dir: str | Path, progress: bool = True, verbose: bool = True):
         self.recipe = recipe
         self.run_dir = Path(run_dir)
-        self.progress = progress
+        self.progress = progress  # progress bars
+        self.verbose = verbose  # one summary line per round
         torch.manual_seed(recipe.seed)
         self.policy = build_policy(recipe)
         if isinstance(self.policy, HierarchicalPolicy):
@@ -163,7 +164,9 @@ class Trainer:
         n = self.recipe.objects
         env = PickPlace2DEnv(n, seed=self.recipe.seed * 100_003 + self.round)
         expert = ExpertPolicy(make_solver(self.recipe.domain), n)
-        collector = Collector(env, expert, frames_per_batch=env.max_steps, total_frames=-1)
+        collector = Collector(
+            env, expert, frames_per_batch=env.max_steps, total_frames=-1, auto_register_policy_transforms=False
+        )
         want = self.recipe.collect.episodes_per_round
         episodes = frames = kept = 0
         bar = tqdm(total=want, desc=f"round {self.round + 1}: expert episodes", leave=False, disable=not self.progress)
@@ -227,7 +230,7 @@ class Trainer:
                 for k, v in row.items():
                     if isinstance(v, (int, float)) and k != "round":
                         logger.log_scalar(k, v, step=self.round)
-            if self.progress:
+            if self.verbose:
                 tqdm.write(
                     f"round {self.round}/{r.train.rounds}  {self.elapsed / 60:.1f} min  episodes {self.episodes_collected}  "
                     f"buffer {len(self.motion_buffer)}  task loss {row.get('loss_task', float('nan')):.3f}  "

@@ -111,7 +111,7 @@ def _seed_table(n_seeds: int, sizes, fd) -> None:
     print(f"\nblocksworld over seeds 0..{n_seeds - 1}: medians in ms (best of 2 runs per seed); "
           "FF achiever tie-break 'cover' (default) and 'first'")
     hdr = (f"{'blocks':>6s} | {'cover gr+s':>10s} {'cover total':>11s} {'len':>5s} | {'first gr+s':>10s} "
-           f"{'first total':>11s} {'len':>5s} | {'FD wall':>8s} {'FD len':>6s} | {'FD/FF':>6s} {'FF/FD len':>9s}")
+           f"{'first total':>11s} {'len':>5s} | {'FD wall':>8s} {'FD len':>6s} | {'FD/first':>8s} {'first/FD len':>12s}")
     print(hdr)
     print("-" * len(hdr))
     for n in sizes:
@@ -134,7 +134,7 @@ def _seed_table(n_seeds: int, sizes, fd) -> None:
         c, f = row["cover"], row["first"]
         fdw = statistics.median(walls)
         print(f"{n:6d} | {c[0]:10.2f} {c[1]:11.2f} {c[2]:5d} | {f[0]:10.2f} {f[1]:11.2f} {f[2]:5d} | "
-              f"{fdw:8.1f} {fd_len:6d} | {fdw / c[1]:6.1f} {c[2] / max(fd_len, 1):9.2f}")
+              f"{fdw:8.1f} {fd_len:6d} | {fdw / f[1]:8.1f} {f[2] / max(fd_len, 1):12.2f}")
         sys.stdout.flush()
 
 

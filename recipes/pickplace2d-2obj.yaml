@@ -1,0 +1,15 @@
+# 2D pick-place, 2 objects, state observations, no feedback (issue 3 target: >= 85% in <= 60 min).
+domain: pickplace2d
+objects: 2
+seed: 0
+collect:
+  episodes_per_round: 20
+train:
+  rounds: 60
+  steps_per_round: 500
+  batch_size: 256
+  time_budget_min: 60
+eval:
+  episodes: 20
+buffers:
+  capacity: 1000000

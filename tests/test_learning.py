@@ -1,0 +1,180 @@
+"""The learning pipeline on small real problems: policies in TorchRL rollouts and
+collectors, imitation losses, memmap buffers, recipes, training with resume, eval."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
+
+from tamprl.data import buffers as B
+from tamprl.data import keys
+from tamprl.domains.pickplace2d import features
+from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+from tamprl.objectives import MotionImitationLoss, TaskImitationLoss
+from tamprl.recipes import RecipeError, Recipe, load_recipe
+from tamprl.train import Trainer, build_policy, evaluate, load_policy
+
+
+def tiny_recipe(**over) -> Recipe:
+    r = Recipe(objects=1)
+    r.collect.episodes_per_round = 2
+    r.train.rounds = 1
+    r.train.steps_per_round = 20
+    r.train.batch_size = 32
+    r.eval.episodes = 2
+    r.buffers.capacity = 5000
+    for k, v in over.items():
+        setattr(r.train, k, v)
+    return r
+
+
+@pytest.mark.parametrize("kind", ["hierarchical", "flat"])
+def test_policies_run_in_rollout_and_collector(kind):
+    r = Recipe(objects=2)
+    r.policy.kind = kind
+    policy = build_policy(r)
+    env = PickPlace2DEnv(2, seed=0)
+    roll = env.rollout(5, policy)
+    assert roll[keys.ACTION].shape == (5, 4) and roll[keys.ACTION].abs().max() <= 1
+    if kind == "hierarchical":
+        assert roll[keys.TASK].shape == (5,) and roll[keys.ATTENTION].shape == (5, features.ATTENTION_DIM)
+        moveto = roll[keys.TASK] == 0
+        assert (roll[keys.TASK_PARAMS][moveto][:, 1] == -1).all()  # unused slot masked
+    collector = Collector(env, policy, frames_per_batch=8, total_frames=16)
+    batches = list(collector)
+    collector.shutdown()
+    assert len(batches) == 2 and batches[0].numel() == 8
+
+
+def _labelled_batch(n=64):
+    r = Recipe(objects=2)
+    policy = build_policy(r)
+    td = TensorDict(
+        {
+            keys.OBSERVATION: torch.randn(n, 11),
+            keys.GOAL: torch.randn(n, 20),
+            keys.LIDAR: torch.rand(n, 39) * 10,
+            keys.TASK: torch.randint(0, 3, (n,)),
+            keys.TASK_PARAMS: torch.stack([torch.randint(0, 2, (n,)), torch.randint(0, 8, (n,))], -1),
+            keys.ACTION: torch.rand(n, 4) * 2 - 1,
+        },
+        [n],
+    )
+    td[keys.ATTENTION] = features.attention(td[keys.OBSERVATION], td[keys.TASK], td[keys.TASK_PARAMS], 2)
+    return policy, td
+
+
+def test_task_loss_learns_labels_and_pushes_negatives_down():
+    policy, td = _labelled_batch()
+    loss = TaskImitationLoss(policy.task_policy)
+    opt = torch.optim.Adam(policy.task_policy.parameters(), lr=1e-2)
+    first = float(loss(td)["loss_task"])
+    for _ in range(150):
+        out = loss(td)
+        opt.zero_grad()
+        out["loss_task"].backward()
+        opt.step()
+    assert float(out["loss_task"]) < 0.5 * first
+    assert float(out["accuracy_task"]) > 0.8
+
+    def likelihood():
+        heads = policy.task_policy.split(policy.task_policy.logits(td))
+        return torch.softmax(heads[0], -1).gather(-1, td[keys.TASK][:, None]).mean()
+
+    before = float(likelihood())
+    td["negative"] = torch.ones(len(td), dtype=torch.bool)
+    for _ in range(50):
+        out = loss(td)
+        opt.zero_grad()
+        out["loss_task"].backward()
+        opt.step()
+    assert float(likelihood()) < 0.5 * before
+
+
+def test_motion_loss_fits_controls():
+    policy, td = _labelled_batch()
+    loss = MotionImitationLoss(policy.motion_policy)
+    opt = torch.optim.Adam(policy.motion_policy.parameters(), lr=3e-3)
+    first = float(loss(td)["loss_motion"])
+    for _ in range(200):
+        out = loss(td)
+        opt.zero_grad()
+        out["loss_motion"].backward()
+        opt.step()
+    assert float(out["loss_motion"]) < 0.5 * first
+
+
+def test_buffer_round_trip_with_plain_torchrl(tmp_path):
+    rb = B.make_buffer(100, 8)
+    rb.extend(TensorDict({keys.OBSERVATION: torch.arange(30.0).reshape(10, 3)}, [10]))
+    B.save_buffer(rb, tmp_path / "task")
+    B.save_buffer(rb, tmp_path / "task")  # overwrite goes through the swap
+    plain = TensorDictReplayBuffer(storage=LazyMemmapStorage(100))
+    plain.loads(tmp_path / "task")
+    assert len(plain) == 10 and torch.equal(plain[:10][keys.OBSERVATION], rb[:10][keys.OBSERVATION])
+    assert not (tmp_path / "task.tmp").exists() and not (tmp_path / "task.old").exists()
+    # killed between the two renames: the previous copy is still found
+    (tmp_path / "task").rename(tmp_path / "task.old")
+    assert len(B.load_buffer(tmp_path / "task", 100)) == 10
+
+
+def test_recipe_errors_name_file_and_key(tmp_path):
+    bad = tmp_path / "typo.yaml"
+    bad.write_text("objects: 1\ntrain:\n  stpes_per_round: 3\n")
+    with pytest.raises(RecipeError, match=r"typo.yaml: unknown key train.stpes_per_round"):
+        load_recipe(bad)
+    bad.write_text("objects: two\n")
+    with pytest.raises(RecipeError, match=r"typo.yaml: objects must be int, got 'two'"):
+        load_recipe(bad)
+    bad.write_text("domain: kitchen\n")
+    with pytest.raises(RecipeError, match="unknown domain 'kitchen'"):
+        load_recipe(bad)
+    with pytest.raises(RecipeError, match="recipe not found"):
+        load_recipe(tmp_path / "nope.yaml")
+    r = load_recipe("recipes/smoke.yaml", ["train.rounds=7", "train.task_lr=0.01"])
+    assert r.train.rounds == 7 and r.train.task_lr == 0.01
+
+
+def test_train_resume_eval_inspect(tmp_path):
+    run = tmp_path / "run"
+    t = Trainer(tiny_recipe(), run, progress=False, verbose=False)
+    hist = t.run()
+    assert len(hist) == 1 and hist[0]["kept"] > 0 and hist[0]["motion_buffer"] == hist[0]["kept"]
+    assert (run / "checkpoint.pt").exists() and (run / "success_vs_time.png").exists()
+    plain = TensorDictReplayBuffer(storage=LazyMemmapStorage(5000))
+    plain.loads(run / "buffers" / "motion")
+    assert len(plain) == hist[0]["kept"]
+    # resume: a second session continues at round 1 with the saved buffers
+    r2 = tiny_recipe()
+    r2.train.rounds = 2
+    t2 = Trainer(r2, run, progress=False, verbose=False)
+    assert t2.round == 1 and len(t2.motion_buffer) == len(plain)
+    t2.run()
+    assert t2.round == 2 and len(t2.motion_buffer) > len(plain)
+    policy, recipe = load_policy(run / "checkpoint.pt")
+    res = evaluate(policy, recipe.objects, 2, seed=123)
+    assert res.episodes == 2 and 0.0 <= res.success_rate <= 1.0
+    out = subprocess.run(
+        [sys.executable, "-m", "tamprl.cli", "eval", str(run / "checkpoint.pt"), "--episodes", "2", "--json"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout.strip().splitlines()[-1])
+    for k in ("success_rate", "distance_reduced", "mean_length", "episodes"):
+        assert k in summary
+    out = subprocess.run([sys.executable, "-m", "tamprl.cli", "inspect", str(run / "buffers" / "task")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "rows per abstract action" in out.stdout and "plans:" in out.stdout
+
+
+def test_eval_rejects_what_is_not_a_checkpoint(tmp_path):
+    junk = tmp_path / "junk.pt"
+    junk.write_text("hello")
+    for path in (junk, tmp_path / "missing.pt"):
+        out = subprocess.run([sys.executable, "-m", "tamprl.cli", "eval", str(path)], capture_output=True, text=True)
+        assert out.returncode == 2 and str(path.name) in out.stderr and "Traceback" not in out.stderr
