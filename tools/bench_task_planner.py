@@ -109,7 +109,7 @@ def _seed_table(n_seeds: int, sizes, fd) -> None:
     from tamprl.task.grounded import Plan
 
     print(f"\nblocksworld over seeds 0..{n_seeds - 1}: medians in ms (best of 2 runs per seed); "
-          "FF achiever tie-break 'cover' (default) and 'first'")
+          "FF achiever tie-break 'cover' and 'first' (the default)")
     hdr = (f"{'blocks':>6s} | {'cover gr+s':>10s} {'cover total':>11s} {'len':>5s} | {'first gr+s':>10s} "
            f"{'first total':>11s} {'len':>5s} | {'FD wall':>8s} {'FD len':>6s} | {'FD/first':>8s} {'first/FD len':>12s}")
     print(hdr)
