@@ -97,7 +97,7 @@ def _train_main(argv: list[str]) -> int:
     parser.add_argument("--out", required=True, metavar="RUN_DIR", help="run folder (resumed if it holds a checkpoint)")
     parser.add_argument("overrides", nargs="*", help="key=value overrides, e.g. train.rounds=5")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
     from tamprl.recipes import RecipeError, load_recipe
 
     try:

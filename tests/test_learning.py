@@ -178,3 +178,18 @@ def test_eval_rejects_what_is_not_a_checkpoint(tmp_path):
     for path in (junk, tmp_path / "missing.pt"):
         out = subprocess.run([sys.executable, "-m", "tamprl.cli", "eval", str(path)], capture_output=True, text=True)
         assert out.returncode == 2 and str(path.name) in out.stderr and "Traceback" not in out.stderr
+
+
+def test_train_cli_overrides_and_bad_recipe(tmp_path):
+    run = tmp_path / "run"
+    args = ["train", "recipes/smoke.yaml", "--out", str(run), "train.rounds=1", "collect.episodes_per_round=1",
+            "train.steps_per_round=5", "eval.episodes=1", "--quiet"]
+    out = subprocess.run([sys.executable, "-m", "tamprl.cli", *args], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1])["rounds"] == 1
+    assert (run / "logs").exists() and (run / "checkpoint.pt").exists()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("objects: 1\ntrian:\n  rounds: 2\n")
+    out = subprocess.run([sys.executable, "-m", "tamprl.cli", "train", str(bad), "--out", str(run)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "bad.yaml: unknown key trian" in out.stderr

@@ -43,6 +43,30 @@ def test_fluents_from_geometry():
     assert "(holding can1)" in f and "(over can1 targ5)" in f and "(handempty)" not in f
 
 
+def test_fluents_from_the_simulator_state():
+    from tamprl.core.problem import Problem
+    from tamprl.domains.pickplace2d.sim import PickPlaceSim
+
+    prob = sample_problem(2, 0)
+    assert isinstance(prob, Problem) and "(handempty)" in prob.phi0
+    sim = PickPlaceSim(2)
+    # can0 on targ4, can1 in the gripper (robot pose puts the grasp point on it)
+    robot = np.array([0.0, -3.0, 0.0])
+    grasp = robot[:2] + [geo.GRASP_OFFSET, 0.0]
+    sim.reset(robot, np.array([geo.TARGETS[4], grasp]), gripper_closed=True)
+    f = World.from_sim(sim).fluents()
+    assert "(at can0 targ4)" in f and "(holding can1)" in f and "(handempty)" not in f
+
+
+def test_obstructs_fluent_from_geometry():
+    robot = np.array([0.0, -8.0, np.pi / 2])
+    # can1 sits on the straight line from the robot to can0; can2 is off to the side
+    w = World(robot, np.array([[0.0, -2.0], [0.0, -5.0], [4.0, -5.0]]))
+    obs = w.obstructions()
+    assert "(obstructs can1 can0)" in obs
+    assert not any(o.startswith("(obstructs can2") for o in obs)
+
+
 @pytest.mark.parametrize("schema", sorted(SCHEMAS))
 def test_constraint_jacobians_match_finite_differences(schema):
     rng = np.random.default_rng(0)

@@ -1,16 +1,23 @@
-"""TAMP problems: initial world state x0, logical state Phi0 and a goal."""
+"""TAMP problems: initial world state x0, logical state Phi0 and a goal.
+
+A domain's problem class provides these three; the plan-refine-expand loop reads
+nothing else (the domain turns x0 into its own world representation).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 
-@dataclass
-class Problem:
-    domain: str
-    x0: Any  # the domain's world state (poses of robot and objects)
-    phi0: frozenset[str]  # true fluents, e.g. "(handempty)"
-    goal: tuple[str, ...]  # conjunction of fluents, e.g. "(at can0 targ3)"
-    objects: dict[str, list[str]] = field(default_factory=dict)  # type -> names
-    seed: int | None = None
+@runtime_checkable
+class Problem(Protocol):
+    @property
+    def x0(self) -> Any:
+        """The initial world state (poses of robot and objects)."""
+
+    @property
+    def phi0(self) -> frozenset[str]:
+        """Fluents true initially, e.g. "(handempty)"."""
+
+    def goal_facts(self) -> tuple[str, ...]:
+        """The goal: a conjunction of fluents, e.g. "(at can0 targ3)"."""

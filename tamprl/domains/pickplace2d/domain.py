@@ -177,4 +177,4 @@ class PickPlace2DDomain:
         return frozenset(f for f in extra if not f.startswith(f"(obstructs {args[0]} "))
 
     def initial_world(self, problem: PickPlaceProblem) -> World:
-        return problem.world.copy()
+        return problem.x0.copy()

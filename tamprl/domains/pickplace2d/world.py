@@ -40,6 +40,36 @@ class World:
     def copy(self) -> "World":
         return replace(self, robot=self.robot.copy(), obj_pos=self.obj_pos.copy())
 
+    @classmethod
+    def from_sim(cls, sim) -> "World":
+        """The planner's view of a MuJoCo state (a :class:`PickPlaceSim`)."""
+        st = sim.state()
+        return cls(st["robot_pose"].copy(), st["obj_pos"].copy(), sim.held_object())
+
+    def obstructions(self, clearance: float = geo.ROBOT_RADIUS + geo.OBJ_RADIUS) -> frozenset[str]:
+        """(obstructs x o): x's disc cuts the straight corridor the robot body would sweep
+        from where it stands to its grasp pose for o. A geometric reading for monitors
+        and plots; the TAMP loop learns obstructions from failed refinements instead,
+        since SCO can often route around what blocks a straight line."""
+        out = set()
+        names, p = self.names, self.robot[:2]
+        for i, o in enumerate(names):
+            if i == self.held:
+                continue
+            d = self.obj_pos[i] - p
+            dist = np.linalg.norm(d)
+            if dist < 1e-9:
+                continue
+            end = self.obj_pos[i] - geo.GRASP_OFFSET * d / dist
+            seg = end - p
+            for j, x in enumerate(names):
+                if j in (i, self.held):
+                    continue
+                s = np.clip(np.dot(self.obj_pos[j] - p, seg) / max(np.dot(seg, seg), 1e-12), 0.0, 1.0)
+                if np.linalg.norm(p + s * seg - self.obj_pos[j]) < clearance:
+                    out.add(f"(obstructs {x} {o})")
+        return frozenset(out)
+
     def fluents(self) -> frozenset[str]:
         """Symbolic state read off the geometry (the task planner's Phi)."""
         names, targs = self.names, target_names()
@@ -67,6 +97,14 @@ class PickPlaceProblem:
     world: World
     goal: dict[str, str]  # object -> target
     seed: int | None = None
+
+    @property
+    def x0(self) -> World:
+        return self.world
+
+    @property
+    def phi0(self) -> frozenset[str]:
+        return self.world.fluents()
 
     def goal_facts(self) -> tuple[str, ...]:
         return tuple(f"(at {o} {t})" for o, t in sorted(self.goal.items()))
