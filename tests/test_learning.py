@@ -69,16 +69,21 @@ def _labelled_batch(n=64):
     return policy, td
 
 
+def _optimize(loss, opt, td, key, steps):
+    for _ in range(steps):
+        out = loss(td)
+        opt.zero_grad()
+        out[key].backward()
+        opt.step()
+    return out
+
+
 def test_task_loss_learns_labels_and_pushes_negatives_down():
     policy, td = _labelled_batch()
     loss = TaskImitationLoss(policy.task_policy)
     opt = torch.optim.Adam(policy.task_policy.parameters(), lr=1e-2)
     first = float(loss(td)["loss_task"])
-    for _ in range(150):
-        out = loss(td)
-        opt.zero_grad()
-        out["loss_task"].backward()
-        opt.step()
+    out = _optimize(loss, opt, td, "loss_task", 150)
     assert float(out["loss_task"]) < 0.5 * first
     assert float(out["accuracy_task"]) > 0.8
 
@@ -88,11 +93,7 @@ def test_task_loss_learns_labels_and_pushes_negatives_down():
 
     before = float(likelihood())
     td["negative"] = torch.ones(len(td), dtype=torch.bool)
-    for _ in range(50):
-        out = loss(td)
-        opt.zero_grad()
-        out["loss_task"].backward()
-        opt.step()
+    _optimize(loss, opt, td, "loss_task", 50)
     assert float(likelihood()) < 0.5 * before
 
 
@@ -101,11 +102,7 @@ def test_motion_loss_fits_controls():
     loss = MotionImitationLoss(policy.motion_policy)
     opt = torch.optim.Adam(policy.motion_policy.parameters(), lr=3e-3)
     first = float(loss(td)["loss_motion"])
-    for _ in range(200):
-        out = loss(td)
-        opt.zero_grad()
-        out["loss_motion"].backward()
-        opt.step()
+    out = _optimize(loss, opt, td, "loss_motion", 200)
     assert float(out["loss_motion"]) < 0.5 * first
 
 

@@ -421,7 +421,6 @@ static int ehc(Task *t, word *cur, int hs, IVec *plan) {
                 if (iv_push(&hoff, (int)hbuf.n)) goto done;
             }
         }
-        if (getenv("FFDBG")) fprintf(stderr, "  bfs h %d -> %d  queue %ld\n", hs, found<0?-9:hfound, queue.n);
         if (found < 0) { rc = 3; goto done; }
         seg.n = 0;
         for (long x = found; ss.parent[x] >= 0; x = ss.parent[x])
@@ -809,10 +808,8 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
                 set_goals(t, sub, n, more ? 0 : full_ngn);
             }
             int hs = hff(t, cur, 1, -1);
-            long e0 = t->evaluated;
             if (hs < 0) rc = 3;
             else if (hs > 0) rc = ehc(t, cur, hs, plan);
-            if (getenv("FFDBG")) fprintf(stderr, "stage rank %d ng %d h %d evals %ld plan %ld\n", nr, t->ng, hs, t->evaluated - e0, plan->n);
             if (rc != 0 || last_stage) break;
             r = nr;
         }
