@@ -18,7 +18,7 @@ class RecipeError(ValueError):
 @dataclass
 class CollectConfig:
     episodes_per_round: int = 8  # expert episodes collected before each training round
-    workers: int = 1  # env processes (TorchRL ParallelEnv when > 1)
+    action_noise: float = 0.0  # std of the perturbation of executed expert velocities (DART)
 
 
 @dataclass

@@ -163,7 +163,8 @@ class Trainer:
 
         n = self.recipe.objects
         env = PickPlace2DEnv(n, seed=self.recipe.seed * 100_003 + self.round)
-        expert = ExpertPolicy(make_solver(self.recipe.domain), n)
+        expert = ExpertPolicy(make_solver(self.recipe.domain), n, action_noise=self.recipe.collect.action_noise,
+                              seed=self.recipe.seed * 100_003 + self.round)
         collector = Collector(
             env, expert, frames_per_batch=env.max_steps, total_frames=-1, auto_register_policy_transforms=False
         )

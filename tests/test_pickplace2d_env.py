@@ -60,3 +60,17 @@ def test_expert_solves_episodes_and_labels_them(n_objects):
     assert (roll[keys.TASK_PARAMS][roll[keys.TASK] == 0][:, 1] == features.IGNORE).all()
     assert roll[keys.ACTION].abs().max() <= 1.0
     assert roll[keys.ATTENTION].shape[-1] == features.ATTENTION_DIM
+
+
+def test_expert_with_perturbed_execution_still_succeeds_and_labels_clean_controls():
+    from tamprl.data.buffers import supervision
+
+    env = PickPlace2DEnv(1, seed=2)
+    expert = ExpertPolicy(make_solver("pickplace2d"), 1, action_noise=0.2, seed=0)
+    roll = env.rollout(env.max_steps, expert, break_when_any_done=True)
+    assert bool(roll["next", keys.SUCCESS][-1])
+    executed, label = roll[keys.ACTION], roll[keys.EXPERT_ACTION]
+    assert not torch.allclose(executed[:, :3], label[:, :3])
+    assert torch.equal(executed[:, 3], label[:, 3])  # the gripper command is never perturbed
+    _, motion = supervision(roll)
+    assert torch.equal(motion[keys.ACTION], label)

@@ -32,7 +32,10 @@ def supervision(frames: TensorDictBase) -> tuple[TensorDictBase, TensorDictBase]
     frames = frames.reshape(-1)
     ok = frames[keys.EXPERT_OK].reshape(-1)
     good = frames[ok]
-    return good.select(*TASK_KEYS).clone(), good.select(*MOTION_KEYS).clone()
+    motion = good.select(*MOTION_KEYS).clone()
+    if keys.EXPERT_ACTION in good.keys(True):
+        motion.set(keys.ACTION, good.get(keys.EXPERT_ACTION).clone())  # the label, not the perturbed control
+    return good.select(*TASK_KEYS).clone(), motion
 
 
 def save_buffer(buffer: TensorDictReplayBuffer, path: str | os.PathLike) -> None:

@@ -15,3 +15,4 @@ EPISODE = "episode"
 PLAN_ID = "plan_id"
 PROBLEM_SEED = "problem_seed"
 EXPERT_OK = ("info", "expert_ok")  # False where the expert could not plan
+EXPERT_ACTION = ("info", "expert_action")  # the clean label when executed actions are perturbed

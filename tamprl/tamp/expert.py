@@ -44,13 +44,21 @@ class _EnvState:
 class ExpertPolicy(TensorDictModuleBase):
     """Plans with a :class:`TAMPSolver` and tracks the refined trajectories."""
 
-    def __init__(self, solver: TAMPSolver, n_objects: int, max_replans_per_episode: int = 3):
+    def __init__(self, solver: TAMPSolver, n_objects: int, max_replans_per_episode: int = 3,
+                 action_noise: float = 0.0, seed: int = 0):
         super().__init__()
+        # Executed velocities are perturbed by N(0, action_noise) (DART, Laskey et al.
+        # 2017) while the clean control is the label: the data then shows how the
+        # tracking controller recovers from small deviations, which plain
+        # demonstrations never visit.
+        self.action_noise = action_noise
+        self._rng = np.random.default_rng(seed)
         self.solver = solver
         self.n_objects = n_objects
         self.max_replans = max_replans_per_episode
         self.in_keys = [keys.OBSERVATION, keys.GOAL, "step_count", keys.PROBLEM_SEED]
-        self.out_keys = [keys.ACTION, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.EXPERT_OK, keys.PLAN_ID]
+        self.out_keys = [keys.ACTION, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.EXPERT_OK, keys.PLAN_ID,
+                         keys.EXPERT_ACTION]
         self._envs: dict[int, _EnvState] = {}
         self._next_plan_id = 0
         self.plans = self.failures = 0
@@ -126,7 +134,12 @@ class ExpertPolicy(TensorDictModuleBase):
         params_t = torch.from_numpy(params)
         att = features.attention(torch.from_numpy(obs), task_t, params_t, self.n_objects)
         shape = tensordict.batch_size
-        tensordict.set(keys.ACTION, torch.from_numpy(action).reshape(*shape, 4))
+        executed = action
+        if self.action_noise > 0:
+            executed = action.copy()
+            executed[:, :3] = np.clip(executed[:, :3] + self._rng.normal(0.0, self.action_noise, (B, 3)), -1.0, 1.0)
+        tensordict.set(keys.EXPERT_ACTION, torch.from_numpy(action).reshape(*shape, 4))
+        tensordict.set(keys.ACTION, torch.from_numpy(executed).reshape(*shape, 4))
         tensordict.set(keys.TASK, task_t.reshape(shape))
         tensordict.set(keys.TASK_PARAMS, params_t.reshape(*shape, -1))
         tensordict.set(keys.ATTENTION, att.reshape(*shape, -1))

@@ -513,19 +513,66 @@ done:
 
 /* ---------------------------------------------------------------- goal agenda */
 
+/* Transpose a 64x64 bit matrix in place: rows a[0..63] (stride words apart), bit j of
+   row i <-> bit i of row j (Hacker's Delight 7-3, for 64-bit words). */
+static void transpose64(word *a, int stride) {
+    int j = 32;
+    word m = 0x00000000FFFFFFFFULL;
+    for (; j != 0; j >>= 1, m ^= (m << j)) {
+        for (int k = 0; k < 64; k = ((k | j) + 1) & ~j) {
+            word x = a[(size_t)k * stride], y = a[(size_t)(k | j) * stride];
+            word t = ((x >> j) ^ y) & m;
+            a[(size_t)k * stride] = x ^ (t << j);
+            a[(size_t)(k | j) * stride] = y ^ t;
+        }
+    }
+}
+
+/* R |= R^T over the (64 W) x (64 W) bit matrix R (row f = W words). Returns 1 if R grew. */
+static int symmetrize(word *R, int W, word *blk) {
+    int changed = 0;
+    for (int I = 0; I < W; I++)
+        for (int J = I; J < W; J++) {
+            /* blk = block (J, I) transposed, to be or-ed into block (I, J), and back */
+            for (int r = 0; r < 64; r++) blk[r] = R[(size_t)(J * 64 + r) * W + I];
+            transpose64(blk, 1);
+            for (int r = 0; r < 64; r++) {
+                word *x = &R[(size_t)(I * 64 + r) * W + J];
+                word nw = *x | blk[r];
+                if (nw != *x) { *x = nw; changed = 1; }
+            }
+            if (I == J) continue;
+            for (int r = 0; r < 64; r++) blk[r] = R[(size_t)(I * 64 + r) * W + J];
+            transpose64(blk, 1);
+            for (int r = 0; r < 64; r++) {
+                word *x = &R[(size_t)(J * 64 + r) * W + I];
+                word nw = *x | blk[r];
+                if (nw != *x) { *x = nw; changed = 1; }
+            }
+        }
+    return changed;
+}
+
 /* h^2 pair reachability from s0 (negative preconditions ignored): on return R[f] (W words)
    holds the facts g such that the pair {f, g} may be true together; g not in R[f] means
-   f and g are mutex. The least fixpoint is computed semi-naively (an operator is only
-   reprocessed when the set of facts compatible with all its preconditions grew). */
+   f and g are mutex. The least fixpoint of the rules "an operator whose preconditions are
+   pairwise compatible makes each add effect compatible with the other adds and with every
+   fact compatible with all preconditions and not deleted" and symmetry is computed by
+   chaotic iteration: passes over the operators that update only the rows of their add
+   effects (an operator is only reprocessed when the set of facts compatible with all its
+   preconditions grew), each followed by R |= R^T with blocked 64x64 bit transposes.
+   R has 64 W rows (rows >= nf stay empty). */
 static word *pair_reach(Task *t, const word *s0) {
     int nf = t->nf, no = t->no, W = t->W;
-    word *R = calloc((size_t)nf * W, sizeof(word));
+    size_t nrows = (size_t)W * 64;
+    word *R = calloc(nrows * W, sizeof(word));
     word *last = calloc((size_t)no * W, sizeof(word));
     unsigned char *applied = calloc(no + 1, 1);
-    word *ro = malloc(sizeof(word) * W), *delta = malloc(sizeof(word) * W);
+    word *ro = malloc(sizeof(word) * W);
     word *addm = malloc(sizeof(word) * W), *delm = malloc(sizeof(word) * W);
     word *diag = malloc(sizeof(word) * W);
-    if (!R || !last || !applied || !ro || !delta || !addm || !delm || !diag) {
+    word blk[64];
+    if (!R || !last || !applied || !ro || !addm || !delm || !diag) {
         free(R); R = NULL;
         goto out;
     }
@@ -554,11 +601,8 @@ static word *pair_reach(Task *t, const word *s0) {
             }
             word *lo = last + (size_t)o * W;
             int grew = !applied[o];
-            if (!applied[o]) memset(lo, 0, sizeof(word) * W);
-            for (int w = 0; w < W; w++) {
-                delta[w] = ro[w] & ~lo[w];
-                if (delta[w]) grew = 1;
-            }
+            for (int w = 0; w < W && !grew; w++)
+                if (ro[w] & ~lo[w]) grew = 1;
             if (!grew) continue;
             applied[o] = 1;
             memcpy(lo, ro, sizeof(word) * W);
@@ -573,24 +617,11 @@ static word *pair_reach(Task *t, const word *s0) {
                     if (nw != ra[w]) { ra[w] = nw; changed = 1; }
                 }
             }
-            /* symmetric half: facts newly compatible with the preconditions (all of them
-               the first time) and not deleted gain the added facts */
-            for (int w = 0; w < W; w++) {
-                word bits = delta[w] & ~delm[w];
-                while (bits) {
-                    int b = __builtin_ctzll(bits);
-                    bits &= bits - 1;
-                    word *rr = R + (size_t)(w * 64 + b) * W;
-                    for (int k = t->add_off[o]; k < t->add_off[o + 1]; k++) {
-                        int a = t->add[k];
-                        if (!TEST(rr, a)) { SET(rr, a); changed = 1; }
-                    }
-                }
-            }
         }
+        if (symmetrize(R, W, blk)) changed = 1;
     }
 out:
-    free(last); free(applied); free(ro); free(delta); free(addm); free(delm); free(diag);
+    free(last); free(applied); free(ro); free(addm); free(delm); free(diag);
     return R;
 }
 
