@@ -94,6 +94,9 @@ class Trainer:
         self.run_dir = Path(run_dir)
         self.progress = progress  # progress bars
         self.verbose = verbose  # one summary line per round
+        # These MLPs gain nothing from intra-op threads; one thread leaves the other
+        # cores to the simulator and the planner.
+        torch.set_num_threads(1)
         torch.manual_seed(recipe.seed)
         self.policy = build_policy(recipe)
         if isinstance(self.policy, HierarchicalPolicy):

@@ -202,3 +202,23 @@ def test_checker_rejects_bad_plans():
     dg, pg = SOLVABLE["gripper2-s0"]
     with pytest.raises(PlanInvalid, match="not"):  # negative precondition / equality
         check_plan(dg, pg, ["(move rooma rooma)"])
+
+
+@pytest.mark.skipif(not HAVE_C_CORE, reason="C core not built")
+@pytest.mark.parametrize("name", ["bw5-s0", "bw12-s1", "gripper4-s1", "logistics-3x6", "bw-cycle4"])
+def test_grounding_c_helper_matches_python(name, monkeypatch):
+    # the C core does the integer part of grounding; the Python fallback must agree exactly
+    import tamprl.task.grounding as grounding
+
+    d, p = {**SOLVABLE, **UNSOLVABLE}[name]
+    dom = parse_domain(d)
+    prob = parse_problem(p, dom)
+    a = grounding.ground(dom, prob)
+    monkeypatch.setattr(grounding, "_ffcore", None)
+    b = grounding.ground(dom, prob)
+    assert a == b
+    (_, ca), (_, cb) = a.__dict__["_ff_csr"], b.__dict__["_ff_csr"]
+    for j in range(0, 8, 2):
+        assert list(ca[j]) == list(cb[j])
+        assert [sorted(ca[j + 1][x:y]) for x, y in zip(ca[j], ca[j][1:])] == \
+            [sorted(cb[j + 1][x:y]) for x, y in zip(cb[j], cb[j][1:])]

@@ -30,11 +30,15 @@ class MotionImitationLoss(LossModule):
     default_keys = _AcceptedKeys
     out_keys = ["loss_motion", "loss_velocity", "loss_grip"]
 
-    def __init__(self, motion_policy, grip_index: int | None = -1, grip_weight: float = 0.1):
+    def __init__(self, motion_policy, grip_index: int | None = -1, grip_weight: float = 0.1,
+                 close_weight: float = 5.0):
         super().__init__()
         self.motion_policy = motion_policy
         self.grip_index = grip_index
         self.grip_weight = grip_weight
+        # A grasp closes on ~5 of its ~60 steps; without up-weighting, a policy standing
+        # at the grasp pose hovers just below the decision boundary and never closes.
+        self.register_buffer("close_weight", torch.tensor(float(close_weight)))
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         pass
@@ -49,6 +53,8 @@ class MotionImitationLoss(LossModule):
         vel = [i for i in range(raw.shape[-1]) if i != g]
         loss_v = ((torch.tanh(raw[..., vel]) - expert[..., vel]) ** 2).mean()
         # tanh(x) = 2 sigmoid(2x) - 1: the policy's grip output is the probability of closing
-        loss_g = F.binary_cross_entropy_with_logits(2.0 * raw[..., g], (expert[..., g] > 0).float())
+        loss_g = F.binary_cross_entropy_with_logits(
+            2.0 * raw[..., g], (expert[..., g] > 0).float(), pos_weight=self.close_weight
+        )
         loss = loss_v + self.grip_weight * loss_g
         return TensorDict({"loss_motion": loss, "loss_velocity": loss_v.detach(), "loss_grip": loss_g.detach()}, [])

@@ -83,7 +83,7 @@ class ExpertPolicy(TensorDictModuleBase):
             state = self._envs[i] = _EnvState()
             self._plan(state, obs, goal, seed, step)
         pose = np.array([obs[0], obs[1], np.arctan2(obs[3], obs[2])])
-        for _ in range(2):
+        for _ in range(2):  # follow the current plan; if it has nothing left, plan once more
             if not state.ok:
                 return None, state
             cmd = None

@@ -19,10 +19,16 @@
  * The GIL is released during the search.
  *
  * Per-state cost (h_FF): the relaxed planning graph is counter-based over precomputed
- * fact -> operator adjacency (pre_of), so each operator is touched once per state, the
- * difficulty of an operator is accumulated while its counter runs down, the graph stops
- * as soon as the last goal appears, and helpful actions are read off the achievers of the
- * layer-1 goals (add_of) instead of scanning all operators.
+ * fact -> operator adjacency (pre_of), so each operator is touched once per state, with
+ * branch-free counter and level updates (add effects padded to 4 per operator when they
+ * fit); the graph stops as soon as the last goal appears; the difficulty of an operator
+ * is summed only for the achiever candidates of relaxed-plan extraction; and helpful
+ * actions are read off the achievers of the layer-1 goals (add_of) instead of scanning
+ * all operators.
+ *
+ * Second function, ground_reach(raw_ops, init_ids, empty): the integer part of
+ * tamprl.task.grounding.ground() (relaxed reachability, fact numbering, operator atom
+ * sets and the CSR arrays above); grounding.py holds the same steps in Python.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -48,6 +54,7 @@ typedef struct {
     unsigned char *in_g, *hmark, *via_goal;
     int *help, nhelp;
     long evaluated, expanded;
+    int *add4; /* adds padded to 4 per operator (with fact nf), or NULL */
     int cover; /* relaxed-plan achiever tie-break: 1 = most open goals covered, 0 = first */
 } Task;
 
@@ -106,8 +113,8 @@ static int hff(Task *t, const word *s, int want_helpful, int via) {
     t->evaluated++;
     t->nhelp = 0;
     memset(level, 0xff, sizeof(int) * nf);
+    level[nf] = 0; /* padding fact of add4: always reached */
     memset(op_level, 0xff, sizeof(int) * no);
-    memset(diff, 0, sizeof(int) * no);
     memcpy(count, t->pre_cnt, sizeof(int) * no);
     int n_next = 0;
     for (int w = 0; w < W; w++) {
@@ -123,32 +130,47 @@ static int hff(Task *t, const word *s, int want_helpful, int via) {
     for (int i = 0; i < t->ng; i++)
         if (level[t->goal[i]] != 0) goals_left++;
     int n_ops = 0;
-    for (int i = 0; i < t->n_zero; i++) {
-        op_level[t->zero_pre[i]] = 0;
-        ops_now[n_ops++] = t->zero_pre[i];
-    }
+    for (int i = 0; i < t->n_zero; i++) ops_now[n_ops++] = t->zero_pre[i];
+    /* branch-free counter updates: an operator is appended to ops_now (and given its level
+       when that layer is processed) exactly when its last precondition is reached */
     for (int i = 0; i < n_next; i++) {
         int f = next[i];
         for (int k = pre_of_off[f]; k < pre_of_off[f + 1]; k++) {
             int o = pre_of[k];
-            if (--count[o] == 0) { op_level[o] = 0; ops_now[n_ops++] = o; }
+            ops_now[n_ops] = o;
+            n_ops += (--count[o] == 0);
         }
     }
     int lvl = 0;
     while (goals_left > 0) {
         if (n_ops == 0) return -1;
         n_next = 0;
-        for (int i = 0; i < n_ops && goals_left > 0; i++) {
-            int o = ops_now[i];
-            for (int k = add_off[o]; k < add_off[o + 1]; k++) {
-                int a = add[k];
-                if (level[a] < 0) {
-                    level[a] = lvl + 1;
-                    next[n_next++] = a;
-                    if (is_goal[a]) goals_left--;
-                }
+        int nl = lvl + 1;
+        int i = 0;
+#define RPG_ADD(a) do { \
+            int fresh = level[a] < 0; \
+            level[a] = fresh ? nl : level[a]; \
+            next[n_next] = (a); \
+            n_next += fresh; \
+            goals_left -= fresh & is_goal[a]; \
+        } while (0)
+        if (t->add4) { /* every operator has <= 4 adds, padded with fact nf (level 0) */
+            const int *a4 = t->add4;
+            for (; i < n_ops && goals_left > 0; i++) {
+                int o = ops_now[i];
+                op_level[o] = lvl;
+                const int *q = a4 + 4 * (size_t)o;
+                RPG_ADD(q[0]); RPG_ADD(q[1]); RPG_ADD(q[2]); RPG_ADD(q[3]);
+            }
+        } else {
+            for (; i < n_ops && goals_left > 0; i++) {
+                int o = ops_now[i];
+                op_level[o] = lvl;
+                for (int k = add_off[o]; k < add_off[o + 1]; k++) RPG_ADD(add[k]);
             }
         }
+#undef RPG_ADD
+        for (; i < n_ops; i++) op_level[ops_now[i]] = lvl; /* achievers of the last layer */
         lvl++;
         if (goals_left == 0) break; /* later layers are never looked at */
         n_ops = 0;
@@ -156,8 +178,8 @@ static int hff(Task *t, const word *s, int want_helpful, int via) {
             int f = next[i];
             for (int k = pre_of_off[f]; k < pre_of_off[f + 1]; k++) {
                 int o = pre_of[k];
-                diff[o] += lvl;
-                if (--count[o] == 0) { op_level[o] = lvl; ops_now[n_ops++] = o; }
+                ops_now[n_ops] = o;
+                n_ops += (--count[o] == 0);
             }
         }
     }
@@ -194,8 +216,12 @@ static int hff(Task *t, const word *s, int want_helpful, int via) {
             int best = -1, best_d = 0, best_c = -1;
             for (int k = t->add_of_off[g]; k < t->add_of_off[g + 1]; k++) {
                 int o = t->add_of[k];
-                if (op_level[o] != i - 1 || (best >= 0 && diff[o] > best_d)) continue;
-                if (!t->cover && best >= 0 && diff[o] == best_d) continue;
+                if (op_level[o] != i - 1) continue;
+                int d = 0; /* difficulty: sum of the precondition levels */
+                for (int q = t->pre_off[o]; q < t->pre_off[o + 1]; q++) d += level[t->pre[q]];
+                diff[o] = d;
+                if (best >= 0 && d > best_d) continue;
+                if (!t->cover && best >= 0 && d == best_d) continue;
                 int c = 0;
                 if (t->cover)
                 for (int q = add_off[o]; q < add_off[o + 1]; q++) {
@@ -798,6 +824,18 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
     if (build_index(nf, no, t->pre_off, t->pre, &t->pre_of_off, &t->pre_of)) goto done;
     if (build_index(nf, no, t->add_off, t->add, &t->add_of_off, &t->add_of)) goto done;
     if (build_index(nf, no, t->del_off, t->del, &t->del_of_off, &t->del_of)) goto done;
+    t->add4 = NULL;
+    {
+        int maxa = 0;
+        for (int o = 0; o < no; o++)
+            if (t->add_off[o + 1] - t->add_off[o] > maxa) maxa = t->add_off[o + 1] - t->add_off[o];
+        if (maxa <= 4 && (t->add4 = malloc(sizeof(int) * 4 * ((size_t)no + 1))) != NULL)
+            for (int o = 0; o < no; o++)
+                for (int j = 0; j < 4; j++) {
+                    int k = t->add_off[o] + j;
+                    t->add4[4 * o + j] = k < t->add_off[o + 1] ? t->add[k] : nf;
+                }
+    }
     t->n_zero = 0;
     for (int o = 0; o < no; o++) {
         t->pre_cnt[o] = t->pre_off[o + 1] - t->pre_off[o];
@@ -856,7 +894,7 @@ done:
     free(t->is_goal); free(t->is_gneg); free(t->level); free(t->mark); free(t->gnext);
     free(t->ghead); free(t->next); free(t->tmp); free(t->in_g); free(t->via_goal);
     free(t->hmark); free(t->help); free(t->op_level); free(t->count); free(t->pre_cnt);
-    free(t->diff); free(t->ops_now); free(t->zero_pre);
+    free(t->diff); free(t->ops_now); free(t->zero_pre); free(t->add4);
     free(t->pre_of_off); free(t->pre_of); free(t->add_of_off); free(t->add_of);
     free(t->del_of_off); free(t->del_of);
     return rc;
@@ -936,8 +974,251 @@ out:
     return result;
 }
 
+/* ---------------------------------------------------------------- grounding helper */
+
+/* ground_reach(raw_ops, init_ids, empty): the integer part of grounding.ground(), which
+   implements exactly the same steps in Python (the fallback when this module is not built).
+   raw_ops: list of tuples (head, binding, pre, neg, add, del), the last four tuples of
+   raw atom ids (Python ints >= 0); init_ids: list of raw ids of the fluent initial facts.
+   Relaxed reachability (counter-based, negative preconditions ignored) numbers the facts
+   in the order they are reached (initial facts first, then the add effects of the
+   reachable operators in queue order); then each reachable operator's atoms are mapped to
+   fact numbers: negative preconditions and deletes that are never reached are dropped, an
+   operator whose negative preconditions meet its preconditions is dropped, and adds are
+   removed from deletes. Returns (reached raw ids in fact order, fact numbers of init_ids,
+   kept operator indices, pre/neg/add/del lists of frozensets, (pre_off, pre, neg_off, neg,
+   add_off, add, del_off, del) as bytes of C ints). empty: the frozenset used for every
+   empty set. */
+
+typedef struct { long long *key; int *val; long cap; } IMap;
+
+static long imap_slot(const IMap *m, long long k) {
+    uint64_t h = (uint64_t)k * 0x9E3779B97F4A7C15ULL;
+    long mask = m->cap - 1;
+    long i = (long)((h >> 17) & (uint64_t)mask);
+    while (m->val[i] >= 0 && m->key[i] != k) i = (i + 1) & mask;
+    return i;
+}
+
+static PyObject *py_ground_reach(PyObject *self, PyObject *args) {
+    PyObject *raw, *init, *empty;
+    if (!PyArg_ParseTuple(args, "O!O!O", &PyList_Type, &raw, &PyList_Type, &init, &empty))
+        return NULL;
+    Py_ssize_t nops = PyList_GET_SIZE(raw), ninit = PyList_GET_SIZE(init);
+    PyObject *result = NULL, *ints = NULL;
+    PyObject *lists[4] = {NULL, NULL, NULL, NULL};
+    PyObject *reached_l = NULL, *init_l = NULL, *kept_l = NULL;
+    /* flatten: atom raw ids -> local ids (distinct raw ids in first-seen order) */
+    long total = ninit;
+    for (Py_ssize_t i = 0; i < nops; i++) {
+        PyObject *t = PyList_GET_ITEM(raw, i);
+        if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != 6) {
+            PyErr_SetString(PyExc_TypeError, "raw_ops: expected 6-tuples");
+            return NULL;
+        }
+        for (int j = 2; j < 6; j++) {
+            PyObject *f = PyTuple_GET_ITEM(t, j);
+            if (!PyTuple_Check(f)) { PyErr_SetString(PyExc_TypeError, "raw_ops: atoms must be tuples"); return NULL; }
+            total += PyTuple_GET_SIZE(f);
+        }
+    }
+    int *loc = malloc(sizeof(int) * (total + 1));           /* local id of each atom slot */
+    int *off = malloc(sizeof(int) * (4 * nops + 2));         /* op i field j: off[4i+j] */
+    long long *lraw = malloc(sizeof(long long) * (total + 1)); /* raw id of each local id */
+    IMap m;
+    m.cap = 16;
+    while (m.cap < 2 * total + 2) m.cap *= 2;
+    m.key = malloc(sizeof(long long) * m.cap);
+    m.val = malloc(sizeof(int) * m.cap);
+    int *dense = NULL, *count = NULL, *woff = NULL, *wl = NULL, *last = NULL, *queue = NULL;
+    unsigned char *reachable = NULL;
+    int *order = NULL, *tmp = NULL;
+    int *csr_off[4] = {NULL, NULL, NULL, NULL}, *csr[4] = {NULL, NULL, NULL, NULL};
+    if (!loc || !off || !lraw || !m.key || !m.val) { PyErr_NoMemory(); goto out; }
+    memset(m.val, 0xff, sizeof(int) * m.cap);
+    int nloc = 0;
+    long pos = 0;
+#define LOCAL_OF(obj, dst) do { \
+        long long k_ = PyLong_AsLongLong(obj); \
+        if (k_ == -1 && PyErr_Occurred()) goto out; \
+        long sl_ = imap_slot(&m, k_); \
+        if (m.val[sl_] < 0) { m.key[sl_] = k_; m.val[sl_] = nloc; lraw[nloc] = k_; nloc++; } \
+        (dst) = m.val[sl_]; \
+    } while (0)
+    for (Py_ssize_t i = 0; i < ninit; i++) LOCAL_OF(PyList_GET_ITEM(init, i), loc[pos++]);
+    long init_end = pos;
+    for (Py_ssize_t i = 0; i < nops; i++) {
+        PyObject *t = PyList_GET_ITEM(raw, i);
+        for (int j = 0; j < 4; j++) {
+            off[4 * i + j] = (int)pos;
+            PyObject *f = PyTuple_GET_ITEM(t, 2 + j);
+            for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(f); k++) LOCAL_OF(PyTuple_GET_ITEM(f, k), loc[pos++]);
+        }
+    }
+    off[4 * nops] = (int)pos;
+#undef LOCAL_OF
+    dense = malloc(sizeof(int) * (nloc + 1));
+    count = calloc(nops + 1, sizeof(int));
+    woff = calloc(nloc + 2, sizeof(int));
+    last = malloc(sizeof(int) * (nloc + 1));
+    queue = malloc(sizeof(int) * (nops + 1));
+    reachable = calloc(nops + 1, 1);
+    order = malloc(sizeof(int) * (nloc + 1));
+    tmp = malloc(sizeof(int) * (nloc + 1));
+    if (!dense || !count || !woff || !last || !queue || !reachable || !order || !tmp) { PyErr_NoMemory(); goto out; }
+    memset(dense, 0xff, sizeof(int) * (nloc + 1));
+    int nreached = 0;
+    for (long p = 0; p < init_end; p++)
+        if (dense[loc[p]] < 0) { dense[loc[p]] = nreached; order[nreached++] = loc[p]; }
+    /* waiting lists: ops (increasing) per unreached precondition atom, each op once */
+    memset(last, 0xff, sizeof(int) * (nloc + 1));
+    for (Py_ssize_t i = 0; i < nops; i++)
+        for (int p = off[4 * i]; p < off[4 * i + 1]; p++) {
+            int f = loc[p];
+            if (dense[f] < 0 && last[f] != i) { last[f] = (int)i; woff[f + 1]++; count[i]++; }
+        }
+    for (int f = 0; f < nloc; f++) woff[f + 1] += woff[f];
+    wl = malloc(sizeof(int) * (woff[nloc] + 1));
+    if (!wl) { PyErr_NoMemory(); goto out; }
+    memcpy(tmp, woff, sizeof(int) * nloc);
+    memset(last, 0xff, sizeof(int) * (nloc + 1));
+    int qn = 0;
+    for (Py_ssize_t i = 0; i < nops; i++) {
+        for (int p = off[4 * i]; p < off[4 * i + 1]; p++) {
+            int f = loc[p];
+            if (dense[f] < 0 && last[f] != i) { last[f] = (int)i; wl[tmp[f]++] = (int)i; }
+        }
+        if (count[i] == 0) queue[qn++] = (int)i;
+    }
+    for (int qi = 0; qi < qn; qi++) {
+        int i = queue[qi];
+        reachable[i] = 1;
+        for (int p = off[4 * i + 2]; p < off[4 * i + 3]; p++) {
+            int f = loc[p];
+            if (dense[f] >= 0) continue;
+            dense[f] = nreached;
+            order[nreached++] = f;
+            for (int k = woff[f]; k < woff[f + 1]; k++)
+                if (--count[wl[k]] == 0) queue[qn++] = wl[k];
+        }
+    }
+    /* kept operators */
+    for (int j = 0; j < 4; j++) {
+        csr_off[j] = malloc(sizeof(int) * (nops + 2));
+        csr[j] = malloc(sizeof(int) * (pos + 1));
+        lists[j] = PyList_New(0);
+        if (!csr_off[j] || !csr[j] || !lists[j]) { if (!PyErr_Occurred()) PyErr_NoMemory(); goto out; }
+        csr_off[j][0] = 0;
+    }
+    ints = PyList_New(nreached);
+    kept_l = PyList_New(0);
+    if (!ints || !kept_l) goto out;
+    for (int f = 0; f < nreached; f++) {
+        PyObject *x = PyLong_FromLong(f);
+        if (!x) goto out;
+        PyList_SET_ITEM(ints, f, x);
+    }
+    int nk = 0;
+    int *mark = last; /* fact-number marks: reuse as "in the add set of this op" */
+    memset(mark, 0xff, sizeof(int) * (nloc + 1));
+    int *pmark = tmp; /* in the pre set of this op */
+    memset(pmark, 0xff, sizeof(int) * (nloc + 1));
+    for (Py_ssize_t i = 0; i < nops; i++) {
+        if (!reachable[i]) continue;
+        int n[4] = {0, 0, 0, 0};
+        int b[4];
+        for (int j = 0; j < 4; j++) b[j] = csr_off[j][nk];
+        /* pre, then neg (dropped if never reached), add, del (dropped, minus adds); each
+           without duplicates */
+        for (int p = off[4 * i]; p < off[4 * i + 1]; p++) {
+            int d = dense[loc[p]];
+            if (pmark[d] == i) continue;
+            pmark[d] = (int)i;
+            csr[0][b[0] + n[0]++] = d;
+        }
+        int clash = 0;
+        for (int p = off[4 * i + 1]; p < off[4 * i + 2]; p++) {
+            int d = dense[loc[p]];
+            if (d < 0) continue;
+            if (pmark[d] == i) { clash = 1; break; }
+            int dup = 0;
+            for (int q = 0; q < n[1]; q++) if (csr[1][b[1] + q] == d) dup = 1;
+            if (!dup) csr[1][b[1] + n[1]++] = d;
+        }
+        if (clash) continue;
+        for (int p = off[4 * i + 2]; p < off[4 * i + 3]; p++) {
+            int d = dense[loc[p]];
+            if (mark[d] == i) continue;
+            mark[d] = (int)i;
+            csr[2][b[2] + n[2]++] = d;
+        }
+        for (int p = off[4 * i + 3]; p < off[4 * i + 4]; p++) {
+            int d = dense[loc[p]];
+            if (d < 0 || mark[d] == i) continue;
+            int dup = 0;
+            for (int q = 0; q < n[3]; q++) if (csr[3][b[3] + q] == d) dup = 1;
+            if (!dup) csr[3][b[3] + n[3]++] = d;
+        }
+        for (int j = 0; j < 4; j++) {
+            PyObject *fs;
+            if (n[j] == 0) {
+                fs = empty;
+                Py_INCREF(fs);
+            } else {
+                fs = PyFrozenSet_New(NULL);
+                if (!fs) goto out;
+                for (int q = 0; q < n[j]; q++)
+                    if (PySet_Add(fs, PyList_GET_ITEM(ints, csr[j][b[j] + q]))) { Py_DECREF(fs); goto out; }
+            }
+            int rc = PyList_Append(lists[j], fs);
+            Py_DECREF(fs);
+            if (rc) goto out;
+            csr_off[j][nk + 1] = b[j] + n[j];
+        }
+        PyObject *ix = PyLong_FromSsize_t(i);
+        if (!ix || PyList_Append(kept_l, ix)) { Py_XDECREF(ix); goto out; }
+        Py_DECREF(ix);
+        nk++;
+    }
+    reached_l = PyList_New(nreached);
+    init_l = PyList_New(ninit);
+    if (!reached_l || !init_l) goto out;
+    for (int f = 0; f < nreached; f++) {
+        PyObject *x = PyLong_FromLongLong(lraw[order[f]]);
+        if (!x) goto out;
+        PyList_SET_ITEM(reached_l, f, x);
+    }
+    for (long p = 0; p < init_end; p++) {
+        PyObject *x = PyList_GET_ITEM(ints, dense[loc[p]]);
+        Py_INCREF(x);
+        PyList_SET_ITEM(init_l, p, x);
+    }
+    PyObject *bufs = PyTuple_New(8);
+    if (!bufs) goto out;
+    for (int j = 0; j < 4; j++) {
+        PyObject *o1 = PyBytes_FromStringAndSize((const char *)csr_off[j], sizeof(int) * (nk + 1));
+        PyObject *o2 = PyBytes_FromStringAndSize((const char *)csr[j], sizeof(int) * csr_off[j][nk]);
+        if (!o1 || !o2) { Py_XDECREF(o1); Py_XDECREF(o2); Py_DECREF(bufs); goto out; }
+        PyTuple_SET_ITEM(bufs, 2 * j, o1);
+        PyTuple_SET_ITEM(bufs, 2 * j + 1, o2);
+    }
+    result = Py_BuildValue("(NNNNNNNN)", reached_l, init_l, kept_l, lists[0], lists[1], lists[2],
+                           lists[3], bufs);
+    reached_l = init_l = kept_l = NULL;
+    lists[0] = lists[1] = lists[2] = lists[3] = NULL;
+out:
+    Py_XDECREF(ints); Py_XDECREF(reached_l); Py_XDECREF(init_l); Py_XDECREF(kept_l);
+    for (int j = 0; j < 4; j++) { Py_XDECREF(lists[j]); free(csr_off[j]); free(csr[j]); }
+    free(loc); free(off); free(lraw); free(m.key); free(m.val);
+    free(dense); free(count); free(woff); free(wl); free(last); free(queue); free(reachable);
+    free(order); free(tmp);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"plan", py_plan, METH_VARARGS, "FF search over a grounded task given as int arrays."},
+    {"ground_reach", py_ground_reach, METH_VARARGS,
+     "Relaxed reachability and fact numbering for grounding.ground() (see the C source)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -26,6 +26,11 @@ from operator import attrgetter
 from .grounded import GroundOperator, GroundTask
 from .pddl_parser import Atom, Domain, Problem
 
+try:  # the C core of the FF planner also does the integer part of grounding
+    from . import _ffcore  # type: ignore[attr-defined]
+except ImportError:  # pragma: no cover - exercised when the extension is not built
+    _ffcore = None
+
 __all__ = ["ground", "GroundingStats"]
 
 
@@ -92,6 +97,104 @@ def _new_op(name, pre, neg, add, dele) -> GroundOperator:
 
 _object_new = object.__new__
 _EMPTY: frozenset[int] = frozenset()
+
+
+def _reach_c(raw_ops, init_ids, heads, id_str):
+    """Relaxed reachability, fact numbering and operator construction, with the integer
+    work done by the C core (same result as _reach_py)."""
+    reached, init_dense, kept, pre, neg, add, dele, bufs = _ffcore.ground_reach(
+        raw_ops, init_ids, _EMPTY)
+    facts = [id_str(f) for f in reached]
+    operators: list[GroundOperator] = []
+    append = operators.append
+    new_op = _new_op
+    for i, p, n, a, d in zip(kept, pre, neg, add, dele):
+        hi, b = raw_ops[i][:2]
+        append(new_op(heads[hi] + " " + " ".join(b) + ")" if b else heads[hi] + ")", p, n, a, d))
+    csr = []
+    for buf in bufs:
+        arr = array("i")
+        arr.frombytes(buf)
+        csr.append(arr)
+    csr.append(init_dense)
+    return facts, operators, csr
+
+
+def _reach_py(raw_ops, init_ids, heads, id_str):
+    """Pure-Python fallback of _reach_c: relaxed reachability (counter-based; negative
+    preconditions ignored) numbers the facts in the order they are reached; unreachable
+    operators are dropped, and so are operators whose negative preconditions meet their
+    preconditions; never-reached negative preconditions and deletes are dropped, adds are
+    removed from deletes."""
+    reached: dict[int, int] = {}
+    for f in init_ids:
+        if f not in reached:
+            reached[f] = len(reached)
+    waiting: dict[int, list[int]] = {}
+    count = []
+    queue: list[int] = []
+    for i, op in enumerate(raw_ops):
+        c = 0
+        for f in op[2]:
+            if f not in reached:
+                w = waiting.get(f)
+                if w is None:
+                    waiting[f] = [i]
+                    c += 1
+                elif w[-1] != i:  # duplicate precondition atoms count once
+                    w.append(i)
+                    c += 1
+        count.append(c)
+        if c == 0:
+            queue.append(i)
+    reachable = [False] * len(raw_ops)
+    qi = 0
+    while qi < len(queue):
+        i = queue[qi]
+        qi += 1
+        reachable[i] = True
+        for f in raw_ops[i][4]:
+            if f not in reached:
+                reached[f] = len(reached)
+                for j in waiting.pop(f, ()):
+                    count[j] -= 1
+                    if count[j] == 0:
+                        queue.append(j)
+
+    facts = [id_str(f) for f in reached]
+    init_facts = [facts[reached[f]] for f in init_ids]
+    operators: list[GroundOperator] = []
+    get = reached.__getitem__
+    rget = reached.get
+    new_op = _new_op
+    for i, (hi, b, pre, neg, add, dele) in enumerate(raw_ops):
+        if not reachable[i]:
+            continue
+        pre_s = frozenset(map(get, pre))
+        if neg:
+            neg_s = frozenset([x for x in map(rget, neg) if x is not None])
+            if neg_s and pre_s & neg_s:
+                continue
+        else:
+            neg_s = _EMPTY
+        add_s = frozenset(map(get, add))
+        if dele:
+            del_s = frozenset([x for x in map(rget, dele) if x is not None])
+            if del_s & add_s:
+                del_s = del_s - add_s
+        else:
+            del_s = _EMPTY
+        operators.append(new_op(
+            heads[hi] + " " + " ".join(b) + ")" if b else heads[hi] + ")",
+            pre_s, neg_s, add_s, del_s))
+    # CSR arrays for the FF C core (flattened at C speed; see ff._plan_c)
+    csr = []
+    for field in ("pre_pos", "pre_neg", "add", "delete"):
+        sets = list(map(attrgetter(field), operators))
+        csr.append(array("i", accumulate(map(len, sets), initial=0)))
+        csr.append(array("i", list(chain.from_iterable(sets))))
+
+    return facts, operators, csr, init_facts
 
 
 def _plan_action(action, fluent: set[str], objs_of_type, static_index, static_true):
@@ -321,48 +424,12 @@ def _ground(domain: Domain, problem: Problem, stats: GroundingStats | None) -> G
 
         rec(0)
 
-    # ---- relaxed reachability (counter-based; negative preconditions ignored)
     init_ids: list[int] = []
     for p, args in init_sorted:
         if p in fluent:
             f = atom_id(p, args)
             if f is not None:
                 init_ids.append(f)
-    reached: dict[int, int] = {}
-    for f in init_ids:
-        if f not in reached:
-            reached[f] = len(reached)
-    waiting: dict[int, list[int]] = {}
-    count = []
-    queue: list[int] = []
-    for i, op in enumerate(raw_ops):
-        c = 0
-        for f in op[2]:
-            if f not in reached:
-                w = waiting.get(f)
-                if w is None:
-                    waiting[f] = [i]
-                    c += 1
-                elif w[-1] != i:  # duplicate precondition atoms count once
-                    w.append(i)
-                    c += 1
-        count.append(c)
-        if c == 0:
-            queue.append(i)
-    reachable = [False] * len(raw_ops)
-    qi = 0
-    while qi < len(queue):
-        i = queue[qi]
-        qi += 1
-        reachable[i] = True
-        for f in raw_ops[i][4]:
-            if f not in reached:
-                reached[f] = len(reached)
-                for j in waiting.pop(f, ()):
-                    count[j] -= 1
-                    if count[j] == 0:
-                        queue.append(j)
-
     starts = [r[0] for r in pred_ranges]
 
     def id_str(fid: int) -> str:
@@ -375,39 +442,12 @@ def _ground(domain: Domain, problem: Problem, stats: GroundingStats | None) -> G
             parts.append(obj_names[r])
         return " ".join(parts) + ")"
 
-    facts = [id_str(f) for f in reached]
+    if _ffcore is not None:
+        facts, operators, csr = _reach_c(raw_ops, init_ids, heads, id_str)
+        init_facts = [facts[k] for k in csr.pop()]
+    else:
+        facts, operators, csr, init_facts = _reach_py(raw_ops, init_ids, heads, id_str)
     index = {f: i for i, f in enumerate(facts)}
-    init_facts = [facts[reached[f]] for f in init_ids]
-    operators: list[GroundOperator] = []
-    get = reached.__getitem__
-    rget = reached.get
-    new_op = _new_op
-    for i, (hi, b, pre, neg, add, dele) in enumerate(raw_ops):
-        if not reachable[i]:
-            continue
-        pre_s = frozenset(map(get, pre))
-        if neg:
-            neg_s = frozenset([x for x in map(rget, neg) if x is not None])
-            if neg_s and pre_s & neg_s:
-                continue
-        else:
-            neg_s = _EMPTY
-        add_s = frozenset(map(get, add))
-        if dele:
-            del_s = frozenset([x for x in map(rget, dele) if x is not None])
-            if del_s & add_s:
-                del_s = del_s - add_s
-        else:
-            del_s = _EMPTY
-        operators.append(new_op(
-            heads[hi] + " " + " ".join(b) + ")" if b else heads[hi] + ")",
-            pre_s, neg_s, add_s, del_s))
-    # CSR arrays for the FF C core (flattened at C speed; see ff._plan_c)
-    csr = []
-    for field in ("pre_pos", "pre_neg", "add", "delete"):
-        sets = list(map(attrgetter(field), operators))
-        csr.append(array("i", accumulate(map(len, sets), initial=0)))
-        csr.append(array("i", list(chain.from_iterable(sets))))
 
     def fact_str(a: Atom) -> str:
         return "(" + " ".join((a[0],) + tuple(a[1])) + ")"
