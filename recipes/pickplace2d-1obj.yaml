@@ -4,8 +4,9 @@ objects: 1
 seed: 0
 collect:
   episodes_per_round: 20
+  action_noise: 0.2  # perturbed execution, clean labels (DART)
 train:
-  rounds: 40
+  rounds: 30
   steps_per_round: 400
   batch_size: 256
   time_budget_min: 40

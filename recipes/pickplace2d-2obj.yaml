@@ -4,6 +4,7 @@ objects: 2
 seed: 0
 collect:
   episodes_per_round: 20
+  action_noise: 0.2  # perturbed execution, clean labels (DART)
 train:
   rounds: 60
   steps_per_round: 500
