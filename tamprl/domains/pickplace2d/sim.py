@@ -35,23 +35,40 @@ def _wrap(angle):
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
 
+# The last stretch of every re-timed path decelerates: each step covers this fraction
+# of what is left (down to EASE_MIN_STEP), instead of stopping dead from full speed.
+# A discontinuous stop is what a network imitating the controls blurs into stopping short.
+EASE_FRACTION = 0.5
+EASE_MIN_STEP = 0.15  # in units of one full step
+
+
 def retime(path: np.ndarray, current: np.ndarray) -> np.ndarray:
     """Dense reference from ``current`` through ``path``: no step moves more than
-    MAX_STEP or turns more than MAX_ROT_STEP. Headings are unwrapped (shortest turn
-    per segment) onto the current heading."""
+    MAX_STEP or turns more than MAX_ROT_STEP, and the end is approached with
+    geometrically shrinking steps. Headings are unwrapped (shortest turn per segment)
+    onto the current heading."""
     path = np.asarray(path, dtype=np.float64).reshape(-1, 3)
     cur = np.asarray(current, dtype=np.float64).reshape(3)
     way = np.vstack([cur, path])
     dth = _wrap(np.diff(way[:, 2]))
     way[:, 2] = cur[2] + np.concatenate([[0.0], np.cumsum(dth)])
-    refs = [cur]
-    for a, b in zip(way[:-1], way[1:]):
-        dist = float(np.hypot(*(b[:2] - a[:2])))
-        rot = abs(float(b[2] - a[2]))
-        n = math.ceil(max(dist / g.MAX_STEP, rot / g.MAX_ROT_STEP) - 1e-9)
-        for j in range(1, n + 1):
-            refs.append(a + (b - a) * (j / n))
-    return np.array(refs)
+    seg = np.diff(way, axis=0)
+    # length of each segment in "full steps" (whichever of translation or rotation binds)
+    units = np.maximum(np.hypot(seg[:, 0], seg[:, 1]) / g.MAX_STEP, np.abs(seg[:, 2]) / g.MAX_ROT_STEP)
+    total = float(units.sum())
+    if total < 1e-9:
+        return cur[None, :].copy()
+    cum = np.concatenate([[0.0], np.cumsum(units)])
+    u, progress = 0.0, []
+    while total - u > 1e-9:
+        step = min(1.0, max(EASE_MIN_STEP, EASE_FRACTION * (total - u)))
+        u = min(total, u + step) if total - u > EASE_MIN_STEP else total
+        progress.append(u)
+    progress = np.array(progress)
+    idx = np.clip(np.searchsorted(cum, progress, side="right") - 1, 0, len(seg) - 1)
+    frac = np.where(units[idx] > 0, (progress - cum[idx]) / np.maximum(units[idx], 1e-12), 1.0)
+    refs = way[idx] + seg[idx] * frac[:, None]
+    return np.vstack([cur, refs])
 
 
 def hold_command(target: np.ndarray, pose: np.ndarray, closed: bool) -> np.ndarray:
