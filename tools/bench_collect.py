@@ -19,7 +19,6 @@ import argparse  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 
-import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 PAPER_TRANSITIONS_PER_S_PER_PROC = 3.6e5 / (2 * 3600 * 18)

@@ -12,7 +12,6 @@ import os
 import shutil
 from pathlib import Path
 
-import torch
 from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
 
@@ -20,7 +19,6 @@ from tamprl.data import keys
 
 TASK_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL, keys.TASK, keys.TASK_PARAMS, keys.PLAN_ID)
 MOTION_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.ACTION)
-BUFFER_NAMES = ("task", "motion", "neg")
 
 
 def make_buffer(capacity: int, batch_size: int = 256) -> TensorDictReplayBuffer:
@@ -63,12 +61,3 @@ def load_buffer(path: str | os.PathLike, capacity: int, batch_size: int = 256) -
     buffer = make_buffer(capacity, batch_size)
     buffer.loads(path)
     return buffer
-
-
-def label_counts(buffer: TensorDictReplayBuffer, names: tuple[str, ...]) -> dict[str, int]:
-    n = len(buffer)
-    if n == 0:
-        return {}
-    task = buffer[:n][keys.TASK].reshape(-1)
-    counts = torch.bincount(task, minlength=len(names))
-    return {name: int(c) for name, c in zip(names, counts)}

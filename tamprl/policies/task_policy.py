@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import torch
 from tensordict.nn import TensorDictModuleBase
-from torch import nn
 
 from tamprl.data import keys
 from tamprl.policies.mlp import mlp, scaled

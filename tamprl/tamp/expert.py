@@ -19,7 +19,6 @@ from tensordict.nn import TensorDictModuleBase
 
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
-from tamprl.domains.pickplace2d.domain import parse_action
 from tamprl.domains.pickplace2d.env import ACTION_SCALE, decode_goal, decode_world
 from tamprl.domains.pickplace2d.execute import ActionProgram
 from tamprl.domains.pickplace2d.world import PickPlaceProblem

@@ -72,7 +72,6 @@ class Execution:
     control_steps: int
     max_tracking_error: float
     final_obj_pos: np.ndarray
-    end_poses: np.ndarray  # (actions + 1, 3) robot pose at the start and after each action
     message: str = ""
 
 
@@ -86,7 +85,6 @@ def execute_plan(problem: PickPlaceProblem, steps, sim: PickPlaceSim | None = No
     sim = sim or PickPlaceSim(world.n_objects)
     sim.reset(world.robot, world.obj_pos, gripper_closed=False)
     n_steps, err = 0, 0.0
-    poses = [_pose(sim)]
     message = ""
     for step in steps:
         program = ActionProgram(step.action, step.traj)
@@ -100,9 +98,8 @@ def execute_plan(problem: PickPlaceProblem, steps, sim: PickPlaceSim | None = No
             held = sim.held_object()
             if held != int(args[0][3:]):
                 message = message or f"{step.action}: gripper closed on {held!r}, not {args[0]}"
-        poses.append(_pose(sim))
     obj = sim.state()["obj_pos"]
     ok = goal_satisfied(obj, problem.goal)
     if not ok and not message:
         message = "goal not reached in simulation"
-    return Execution(ok, n_steps, err, obj, np.array(poses), "" if ok else message)
+    return Execution(ok, n_steps, err, obj, "" if ok else message)

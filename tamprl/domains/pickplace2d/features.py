@@ -32,13 +32,6 @@ def label(action: str) -> tuple[int, list[int]]:
     return SCHEMA_INDEX[name], [obj, targ]
 
 
-def action_name(task: int, params) -> str:
-    name = SCHEMA_NAMES[int(task)]
-    if name == "moveto-and-grasp":
-        return f"({name} can{int(params[0])})"
-    return f"({name} can{int(params[0])} targ{int(params[1])})"
-
-
 def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int) -> torch.Tensor:
     """(..., ATTENTION_DIM): displacement in the robot frame (x, y), its length, and the
     heading's cos/sin relative to the displacement direction."""
