@@ -6,7 +6,7 @@ collect:
   episodes_per_round: 20
   action_noise: 0.2  # perturbed execution, clean labels (DART)
 train:
-  rounds: 30
+  rounds: 8
   steps_per_round: 400
   batch_size: 256
   time_budget_min: 40

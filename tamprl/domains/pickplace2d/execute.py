@@ -13,6 +13,7 @@ from tamprl.domains.pickplace2d.sim import PickPlaceSim, Tracker, hold_command, 
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, goal_satisfied
 
 GRIPPER_STEPS = 5  # control steps spent closing or opening the gripper
+ARRIVAL_TOL = 0.05  # distance (and heading, rad) at which a tracked path counts as done
 
 
 class ActionProgram:
@@ -52,12 +53,26 @@ class ActionProgram:
     def done(self) -> bool:
         return self._phase >= len(self.phases)
 
+    def _arrived(self, pose: np.ndarray) -> bool:
+        """The tracked path's end is reached (within ARRIVAL_TOL): the phase ends there
+        rather than after the re-timed tail. Otherwise the last slow steps of a transfer
+        and the first step of the place look the same but carry different labels, and
+        an imitating π_hi learns never to switch."""
+        end = self._tracker.refs[-1]
+        return (
+            self._tracker.steps > 0
+            and float(np.hypot(*(end[:2] - pose[:2]))) < ARRIVAL_TOL
+            and abs(float((end[2] - pose[2] + np.pi) % (2 * np.pi) - np.pi)) < ARRIVAL_TOL
+        )
+
     def command(self, pose: np.ndarray) -> np.ndarray | None:
         """The next control, or None when the action is finished."""
         while True:
             if self._phase >= 0 and self._tracker is not None and not self._tracker.done:
-                self.target = self._tracker.target
-                return self._tracker.command(pose)
+                if not self._arrived(pose):
+                    self.target = self._tracker.target
+                    return self._tracker.command(pose)
+                self._tracker.steps = self._tracker.total  # arrived: end the phase
             if self._phase >= 0 and self._tracker is None and self._left > 0:
                 self._left -= 1
                 self.target = self._hold
