@@ -40,6 +40,7 @@ def build_policy(recipe: Recipe):
     task = TaskPolicy(
         obs_dim(n), goal_dim(n), len(features.SCHEMA_NAMES), (n, geo.N_TARGETS), features.SLOT_USED,
         tuple(recipe.policy.task_hidden),
+        goal_features=lambda o, g: features.goal_progress(o, g, n), goal_features_dim=3 * n,
     )
     attention = AttentionModule(lambda o, t, p: features.attention(o, t, p, n))
     motion = MotionPolicy(

@@ -49,3 +49,14 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     dy = -s * disp[..., 0] + c * disp[..., 1]
     dist = torch.sqrt(dx * dx + dy * dy + 1e-8)
     return torch.stack([dx, dy, dist, dx / dist, dy / dist], dim=-1)
+
+
+def goal_progress(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """(..., 3 n): each object's displacement to its target and its length, in world
+    units. π_hi must tell "on the target" from "5 cm short" to switch from transfer to
+    place; in the raw (scaled) coordinates that difference is lost in the noise."""
+    objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
+    targets = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))[..., geo.N_TARGETS :]
+    disp = targets - objs
+    dist = torch.sqrt((disp * disp).sum(-1, keepdim=True) + 1e-8)
+    return torch.cat([disp, dist], dim=-1).flatten(-2)
