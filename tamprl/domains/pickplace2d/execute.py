@@ -13,7 +13,11 @@ from tamprl.domains.pickplace2d.sim import PickPlaceSim, Tracker, hold_command, 
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, goal_satisfied
 
 GRIPPER_STEPS = 5  # control steps spent closing or opening the gripper
-ARRIVAL_TOL = 0.05  # distance (and heading, rad) at which a tracked path counts as done
+# Distance (and heading, rad) at which a tracked path counts as done, per schema: a
+# grasp needs the object centred between the fingers; a transfer only needs the object
+# well inside its target's radius (0.3), and a generous end makes "over the target,
+# now place" a clear state for π_hi.
+ARRIVAL_TOL = {"moveto-and-grasp": 0.05, "transfer": 0.12, "place-and-retreat": 0.1}
 
 
 class ActionProgram:
@@ -26,6 +30,7 @@ class ActionProgram:
     def __init__(self, action: str, traj: np.ndarray):
         self.action = action
         name, _ = parse_action(action)
+        self.tol = ARRIVAL_TOL[name]
         self.phases: list[tuple] = []
         if name == "place-and-retreat":
             self.phases.append(("grip", False, GRIPPER_STEPS))
@@ -54,15 +59,15 @@ class ActionProgram:
         return self._phase >= len(self.phases)
 
     def _arrived(self, pose: np.ndarray) -> bool:
-        """The tracked path's end is reached (within ARRIVAL_TOL): the phase ends there
+        """The tracked path's end is reached (ARRIVAL_TOL): the phase ends there
         rather than after the re-timed tail. Otherwise the last slow steps of a transfer
         and the first step of the place look the same but carry different labels, and
         an imitating π_hi learns never to switch."""
         end = self._tracker.refs[-1]
         return (
             self._tracker.steps > 0
-            and float(np.hypot(*(end[:2] - pose[:2]))) < ARRIVAL_TOL
-            and abs(float((end[2] - pose[2] + np.pi) % (2 * np.pi) - np.pi)) < ARRIVAL_TOL
+            and float(np.hypot(*(end[:2] - pose[:2]))) < self.tol
+            and abs(float((end[2] - pose[2] + np.pi) % (2 * np.pi) - np.pi)) < self.tol
         )
 
     def command(self, pose: np.ndarray) -> np.ndarray | None:
