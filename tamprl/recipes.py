@@ -104,7 +104,7 @@ def _check(value, hint, key: str, path: str):
     return value
 
 
-def _override(data: dict, dotted: str, raw: str, path: str) -> None:
+def _override(data: dict, dotted: str, path: str) -> None:
     if "=" not in dotted:
         raise RecipeError(f"override {dotted!r} must look like key=value (e.g. train.rounds=5)")
     key, _, val = dotted.partition("=")
@@ -126,7 +126,7 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     except yaml.YAMLError as exc:
         raise RecipeError(f"{path}: not valid YAML: {exc}") from None
     for o in overrides:
-        _override(data, o, "", str(path))
+        _override(data, o, str(path))
     recipe = _build(Recipe, data, "", str(path))
     from tamprl.domains import KNOWN_DOMAINS
 

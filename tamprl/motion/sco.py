@@ -118,7 +118,7 @@ class SCOSolver:
     def __init__(self, config: SCOConfig | None = None, capture_qps: bool = False):
         self.config = config or SCOConfig()
         self.capture_qps = capture_qps
-        self._ops: dict[tuple[int, int], sp.csr_matrix] = {}
+        self._ops: dict[tuple[int, int], tuple[sp.csr_matrix, sp.csc_matrix]] = {}
 
     # -- constraint evaluation (vectorized over samples; loops only over blocks) --
     def _linearize(self, blocks: list[ConstraintBlock], traj: np.ndarray, max_step=None) -> _Linearization:
@@ -215,10 +215,10 @@ class SCOSolver:
         n = T * d
         weights = np.asarray(cfg.smooth_weights[:d], dtype=np.float64)
         key = (T, d)
-        if key not in self._ops:
-            self._ops[key] = _difference_operator(T, weights)
-        L = self._ops[key]
-        LtL = (L.T @ L).tocsc()
+        if key not in self._ops:  # same horizon, same operators: build them once
+            L0 = _difference_operator(T, weights)
+            self._ops[key] = (L0, (L0.T @ L0).tocsc())
+        L, LtL = self._ops[key]
         ref_term = None
         w_dev = 0.0
         if problem.reference is not None:

@@ -103,6 +103,22 @@ static void sort_ints(int *a, int n) {
 /* h_FF of state s: >= 0, -1 for a relaxed dead end, -2 for a state pruned by added-goal
    deletion (via >= 0: the operator that led to s). If want_helpful, t->help[0..t->nhelp)
    holds the helpful operators in index order. */
+/* Branch-free counter updates for the facts just reached: an operator is appended to
+   ops_now (and given its level when that layer is processed) exactly when its last
+   precondition is reached. Returns the new length of ops_now. */
+static inline int enable_ops(const int *next, int n_next, const int *pre_of_off, const int *pre_of,
+                             int *count, int *ops_now, int n_ops) {
+    for (int i = 0; i < n_next; i++) {
+        int f = next[i];
+        for (int k = pre_of_off[f]; k < pre_of_off[f + 1]; k++) {
+            int o = pre_of[k];
+            ops_now[n_ops] = o;
+            n_ops += (--count[o] == 0);
+        }
+    }
+    return n_ops;
+}
+
 static int hff(Task *t, const word *s, int want_helpful, int via) {
     int nf = t->nf, no = t->no, W = t->W;
     int *level = t->level, *op_level = t->op_level, *count = t->count, *diff = t->diff;
@@ -131,16 +147,7 @@ static int hff(Task *t, const word *s, int want_helpful, int via) {
         if (level[t->goal[i]] != 0) goals_left++;
     int n_ops = 0;
     for (int i = 0; i < t->n_zero; i++) ops_now[n_ops++] = t->zero_pre[i];
-    /* branch-free counter updates: an operator is appended to ops_now (and given its level
-       when that layer is processed) exactly when its last precondition is reached */
-    for (int i = 0; i < n_next; i++) {
-        int f = next[i];
-        for (int k = pre_of_off[f]; k < pre_of_off[f + 1]; k++) {
-            int o = pre_of[k];
-            ops_now[n_ops] = o;
-            n_ops += (--count[o] == 0);
-        }
-    }
+    n_ops = enable_ops(next, n_next, pre_of_off, pre_of, count, ops_now, n_ops);
     int lvl = 0;
     while (goals_left > 0) {
         if (n_ops == 0) return -1;
@@ -173,15 +180,7 @@ static int hff(Task *t, const word *s, int want_helpful, int via) {
         for (; i < n_ops; i++) op_level[ops_now[i]] = lvl; /* achievers of the last layer */
         lvl++;
         if (goals_left == 0) break; /* later layers are never looked at */
-        n_ops = 0;
-        for (int i = 0; i < n_next; i++) {
-            int f = next[i];
-            for (int k = pre_of_off[f]; k < pre_of_off[f + 1]; k++) {
-                int o = pre_of[k];
-                ops_now[n_ops] = o;
-                n_ops += (--count[o] == 0);
-            }
-        }
+        n_ops = enable_ops(next, n_next, pre_of_off, pre_of, count, ops_now, 0);
     }
     /* relaxed plan extraction */
     int m = lvl;
