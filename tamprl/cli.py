@@ -181,12 +181,33 @@ def _inspect_main(argv: list[str]) -> int:
     return EXIT_OK
 
 
+def _export_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(
+        prog="tamprl export-policy",
+        description="Write a small copy of a training checkpoint (recipe, weights, history; no optimizer) for shipping.",
+    )
+    parser.add_argument("checkpoint")
+    parser.add_argument("out")
+    args = parser.parse_args(argv)
+    from tamprl.train import export_policy, load_policy
+
+    try:
+        load_policy(args.checkpoint)  # refuses what is not a checkpoint, with the file's name
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"tamprl export-policy: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = export_policy(args.checkpoint, args.out)
+    print(f"{out}: {out.stat().st_size / 1024:.0f} KB")
+    return EXIT_OK
+
+
 COMMANDS = {
     "plan": (_plan_main, "solve and execute a sampled TAMP problem"),
     "task-plan": (_task_plan_main, "run the task planner on PDDL files"),
     "train": (_train_main, "collect supervision and train a policy from a recipe"),
     "eval": (_eval_main, "evaluate a trained checkpoint"),
     "inspect": (_inspect_main, "summarize a saved replay buffer"),
+    "export-policy": (_export_main, "slim a checkpoint for shipping (evaluates, does not resume)"),
 }
 
 

@@ -16,9 +16,16 @@ class RecipeError(ValueError):
 
 
 @dataclass
+class EnvConfig:
+    pixels: bool = False  # add an RGB frame of the top camera to every observation (OSMesa offscreen)
+    pixel_size: int = 80
+
+
+@dataclass
 class CollectConfig:
     episodes_per_round: int = 8  # expert episodes collected before each training round
     action_noise: float = 0.0  # std of the perturbation of executed expert velocities (DART)
+    workers: int = 1  # collector processes (TorchRL MultiSyncCollector when > 1), one env + expert each
 
 
 @dataclass
@@ -31,6 +38,9 @@ class TrainConfig:
     motion_lr: float = 2e-4
     motion_l2: float = 1e-4
     time_budget_min: float = 60.0
+    # Evaluate and ship an exponential moving average of the weights (0 disables): the
+    # last iterate of imitation training swings from round to round, the average less.
+    ema_decay: float = 0.999
 
 
 @dataclass
@@ -56,6 +66,7 @@ class Recipe:
     domain: str = "pickplace2d"
     objects: int = 1
     seed: int = 0
+    env: EnvConfig = field(default_factory=EnvConfig)
     collect: CollectConfig = field(default_factory=CollectConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -134,6 +145,12 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: domain: unknown domain {recipe.domain!r}; known: {', '.join(KNOWN_DOMAINS)}")
     if not 1 <= recipe.objects <= 5:
         raise RecipeError(f"{path}: objects: pickplace2d supports 1 to 5 objects, got {recipe.objects}")
+    if not 0.0 <= recipe.train.ema_decay < 1.0:
+        raise RecipeError(f"{path}: train.ema_decay must be in [0, 1), got {recipe.train.ema_decay}")
+    if recipe.collect.workers < 1:
+        raise RecipeError(f"{path}: collect.workers must be at least 1, got {recipe.collect.workers}")
+    if not 16 <= recipe.env.pixel_size <= 640:
+        raise RecipeError(f"{path}: env.pixel_size must be between 16 and 640, got {recipe.env.pixel_size}")
     if recipe.policy.kind not in ("hierarchical", "flat"):
         raise RecipeError(f"{path}: policy.kind must be 'hierarchical' or 'flat', got {recipe.policy.kind!r}")
     return recipe

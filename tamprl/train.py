@@ -11,15 +11,16 @@ from __future__ import annotations
 import json
 import os
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 from tqdm import tqdm
 
 from tamprl.data import buffers as B
+from tamprl.data.collection import SupervisionCollector
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d import geometry as geo
@@ -73,9 +74,10 @@ class EvalResult:
 
 
 @torch.no_grad()
-def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = False) -> EvalResult:
+def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = False, pixels: bool = False,
+             pixel_size: int = 80) -> EvalResult:
     """Roll the learned policy out on problems seeded seed, seed+1, ...: no planner."""
-    env = PickPlace2DEnv(n_objects, seed=seed)
+    env = PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size)
     succ, reduced, lengths = 0, [], []
     for i in tqdm(range(episodes), desc="eval", leave=False, disable=not progress):
         td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed + i])))
@@ -113,6 +115,8 @@ class Trainer:
             self.motion_opt = torch.optim.Adam(
                 self.policy.parameters(), lr=recipe.train.motion_lr, weight_decay=recipe.train.motion_l2
             )
+        d = recipe.train.ema_decay
+        self.ema = AveragedModel(self.policy, multi_avg_fn=get_ema_multi_avg_fn(d)) if d > 0 else None
         cap = recipe.buffers.capacity
         self.task_buffer = B.make_buffer(cap, recipe.train.batch_size)
         self.motion_buffer = B.make_buffer(cap, recipe.train.batch_size)
@@ -120,7 +124,13 @@ class Trainer:
         self.elapsed = 0.0  # wall-clock seconds over all sessions of this run
         self.history: list[dict] = []
         self.episodes_collected = 0
+        self._collector: SupervisionCollector | None = None
         self._maybe_resume()
+
+    @property
+    def eval_policy(self):
+        """The policy that is evaluated and shipped: the weight average when there is one."""
+        return self.ema.module if self.ema is not None else self.policy
 
     # -- state on disk --
     def _maybe_resume(self) -> None:
@@ -130,7 +140,9 @@ class Trainer:
         state = torch.load(ck, weights_only=False)
         if state.get("recipe", {}).get("objects") != self.recipe.objects:
             raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {self.recipe.objects}")
-        self.policy.load_state_dict(state["policy"])
+        self.policy.load_state_dict(state.get("train_policy", state["policy"]))
+        if self.ema is not None and "ema" in state:
+            self.ema.load_state_dict(state["ema"])
         self.motion_opt.load_state_dict(state["motion_opt"])
         if self.task_loss is not None:
             self.task_opt.load_state_dict(state["task_opt"])
@@ -146,7 +158,8 @@ class Trainer:
         B.save_buffer(self.motion_buffer, self.run_dir / "buffers" / "motion")
         state = {
             "recipe": self.recipe.to_dict(),
-            "policy": self.policy.state_dict(),
+            "policy": self.eval_policy.state_dict(),  # what load_policy / tamprl eval use
+            "train_policy": self.policy.state_dict(),  # the iterate training resumes from
             "motion_opt": self.motion_opt.state_dict(),
             "round": self.round,
             "elapsed": self.elapsed,
@@ -156,43 +169,23 @@ class Trainer:
         }
         if self.task_loss is not None:
             state["task_opt"] = self.task_opt.state_dict()
+        if self.ema is not None:
+            state["ema"] = self.ema.state_dict()
         _atomic_torch_save(state, self.run_dir / CHECKPOINT)
 
     # -- the three phases of a round --
     def collect(self) -> dict:
-        from torchrl.collectors import Collector
-
-        from tamprl.tamp.expert import ExpertPolicy
-        from tamprl.tamp.run import make_solver
-
-        n = self.recipe.objects
-        env = PickPlace2DEnv(n, seed=self.recipe.seed * 100_003 + self.round)
-        expert = ExpertPolicy(make_solver(self.recipe.domain), n, action_noise=self.recipe.collect.action_noise,
-                              seed=self.recipe.seed * 100_003 + self.round)
-        collector = Collector(
-            env, expert, frames_per_batch=env.max_steps, total_frames=-1, auto_register_policy_transforms=False
-        )
-        want = self.recipe.collect.episodes_per_round
-        episodes = frames = kept = 0
-        bar = tqdm(total=want, desc=f"round {self.round + 1}: expert episodes", leave=False, disable=not self.progress)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            for batch in collector:
-                task_td, motion_td = B.supervision(batch)
-                if len(task_td):
-                    self.task_buffer.extend(task_td)
-                    self.motion_buffer.extend(motion_td)
-                done = int(batch["next", "done"].sum())
-                episodes += done
-                frames += batch.numel()
-                kept += len(task_td)
-                bar.update(done)
-                if episodes >= want:
-                    break
-        collector.shutdown()
-        bar.close()
-        self.episodes_collected += episodes
-        return {"episodes": episodes, "frames": frames, "kept": kept, "plans": expert.plans, "expert_failures": expert.failures}
+        r = self.recipe
+        if self._collector is None:
+            # seeded by the round it starts at, so a resumed run does not replay the same problems
+            self._collector = SupervisionCollector(
+                r.domain, r.objects, r.seed * 100_003 + self.round, workers=r.collect.workers,
+                action_noise=r.collect.action_noise, pixels=r.env.pixels, pixel_size=r.env.pixel_size,
+            )
+        stats = self._collector.collect(r.collect.episodes_per_round, self.task_buffer, self.motion_buffer,
+                                        desc=f"round {self.round + 1}: expert episodes", progress=self.progress)
+        self.episodes_collected += stats.episodes
+        return stats.to_dict()
 
     def fit(self, steps: int) -> dict:
         self.policy.train()
@@ -214,17 +207,26 @@ class Trainer:
             self.motion_opt.zero_grad()
             loss.backward()
             self.motion_opt.step()
+            if self.ema is not None:
+                self.ema.update_parameters(self.policy)
             losses["loss_motion"].append(float(loss))
         self.policy.eval()
         return {k: float(np.mean(v)) for k, v in losses.items() if v}
 
     def run(self, logger=None) -> list[dict]:
-        r = self.recipe
         start = time.perf_counter() - self.elapsed
+        try:
+            self._rounds(start, logger)
+        finally:
+            self.close()
+        return self.history
+
+    def _rounds(self, start: float, logger) -> None:
+        r = self.recipe
         while self.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.time_budget_min:
             stats = self.collect()
             stats.update(self.fit(r.train.steps_per_round))
-            ev = evaluate(self.policy, r.objects, r.eval.episodes, r.eval.seed)
+            ev = evaluate(self.eval_policy, r.objects, r.eval.episodes, r.eval.seed)
             self.round += 1
             self.elapsed = time.perf_counter() - start
             evd = {("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}
@@ -243,7 +245,12 @@ class Trainer:
                 )
             self.save()
             self.plot()
-        return self.history
+
+    def close(self) -> None:
+        """Stops the collector's worker processes."""
+        if self._collector is not None:
+            self._collector.shutdown()
+            self._collector = None
 
     def plot(self) -> None:
         import matplotlib
@@ -266,6 +273,19 @@ class Trainer:
         fig.savefig(self.run_dir / "success_vs_time.png", dpi=110)
         plt.close(fig)
         (self.run_dir / "history.json").write_text(json.dumps(self.history, indent=1))
+
+
+SHIPPED_KEYS = ("recipe", "policy", "round", "elapsed", "history", "episodes_collected", "domain")
+
+
+def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
+    """A small copy of a training checkpoint for shipping: recipe, policy weights and
+    history, no optimizer state (it evaluates; it does not resume training)."""
+    state = torch.load(Path(checkpoint), weights_only=False)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _atomic_torch_save({k: state[k] for k in SHIPPED_KEYS if k in state}, out)
+    return out
 
 
 def load_policy(checkpoint: str | Path):

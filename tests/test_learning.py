@@ -88,7 +88,7 @@ def test_task_loss_learns_labels_and_pushes_negatives_down():
     assert float(out["accuracy_task"]) > 0.8
 
     def likelihood():
-        heads = policy.task_policy.split(policy.task_policy.logits(td))
+        heads = policy.task_policy.heads(policy.task_policy.logits(td))
         return torch.softmax(heads[0], -1).gather(-1, td[keys.TASK][:, None]).mean()
 
     before = float(likelihood())
@@ -146,11 +146,17 @@ def test_train_resume_eval_inspect(tmp_path):
     plain = TensorDictReplayBuffer(storage=LazyMemmapStorage(5000))
     plain.loads(run / "buffers" / "motion")
     assert len(plain) == hist[0]["kept"]
+    # the shipped weights are the moving average, not the last iterate
+    state = torch.load(run / "checkpoint.pt", weights_only=False)
+    name = "module.2.nets.0.0.weight"
+    assert torch.equal(state["policy"][name], t.ema.module.state_dict()[name])
+    assert not torch.equal(state["policy"][name], state["train_policy"][name])
     # resume: a second session continues at round 1 with the saved buffers
     r2 = tiny_recipe()
     r2.train.rounds = 2
     t2 = Trainer(r2, run, progress=False, verbose=False)
     assert t2.round == 1 and len(t2.motion_buffer) == len(plain)
+    assert int(t2.ema.n_averaged) == int(t.ema.n_averaged) > 0
     t2.run()
     assert t2.round == 2 and len(t2.motion_buffer) > len(plain)
     policy, recipe = load_policy(run / "checkpoint.pt")
@@ -164,6 +170,12 @@ def test_train_resume_eval_inspect(tmp_path):
     summary = json.loads(out.stdout.strip().splitlines()[-1])
     for k in ("success_rate", "distance_reduced", "mean_length", "episodes"):
         assert k in summary
+    out = subprocess.run([sys.executable, "-m", "tamprl.cli", "export-policy", str(run / "checkpoint.pt"),
+                          str(tmp_path / "small.pt")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    small = torch.load(tmp_path / "small.pt", weights_only=False)
+    assert "motion_opt" not in small and set(small["policy"]) == set(policy.state_dict())
+    assert load_policy(tmp_path / "small.pt")[1].objects == recipe.objects
     out = subprocess.run([sys.executable, "-m", "tamprl.cli", "inspect", str(run / "buffers" / "task")],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and "rows per abstract action" in out.stdout and "plans:" in out.stdout

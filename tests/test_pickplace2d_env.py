@@ -7,6 +7,8 @@ from torchrl.envs.utils import check_env_specs
 
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.execute import TRANSFER_DONE_TOL
 from tamprl.domains.pickplace2d.env import PickPlace2DEnv, decode_goal, decode_world, encode_goal
 from tamprl.domains.pickplace2d.world import sample_problem
 from tamprl.tamp.expert import ExpertPolicy
@@ -60,6 +62,14 @@ def test_expert_solves_episodes_and_labels_them(n_objects):
     assert (roll[keys.TASK_PARAMS][roll[keys.TASK] == 0][:, 1] == features.IGNORE).all()
     assert roll[keys.ACTION].abs().max() <= 1.0
     assert roll[keys.ATTENTION].shape[-1] == features.ATTENTION_DIM
+    # a transfer ends on its postcondition: no "transfer" row has the carried object
+    # within TRANSFER_DONE_TOL of its target (those are "place" rows)
+    transfer = roll[keys.TASK] == 1
+    obs, params = roll[keys.OBSERVATION][transfer], roll[keys.TASK_PARAMS][transfer]
+    objs = obs[:, 5 : 5 + 2 * n_objects].reshape(-1, n_objects, 2)
+    carried = objs[torch.arange(len(obs)), params[:, 0]]
+    dist = (carried - torch.as_tensor(geo.TARGETS, dtype=torch.float32)[params[:, 1]]).norm(dim=-1)
+    assert dist.min() >= TRANSFER_DONE_TOL
 
 
 def test_expert_with_perturbed_execution_still_succeeds_and_labels_clean_controls():

@@ -1,11 +1,12 @@
 """Benchmark supervision collection and training throughput.
 
-Table 1: expert supervision transitions per second on one core (a TorchRL Collector
-running the TAMP expert in the MuJoCo env), next to the paper's rate (3.6e5
+Table 1: expert supervision transitions per second with 1 and 2 collector processes
+(a TorchRL Collector / MultiSyncCollector running the TAMP expert in the MuJoCo env),
+per worker next to the paper's rate (3.6e5
 transitions from 1600 plans in 2 h on ~18 motion processes: ~2.8 per second per process).
 Table 2: training steps per second (π_hi + π_lo, one step each) by batch size.
 
-    python tools/bench_collect.py --objects 1,2,5 --episodes 10
+    python tools/bench_collect.py --objects 1,2,5 --episodes 10 --workers 1,2 [--pixels]
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import statistics  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 
@@ -24,27 +26,26 @@ import torch  # noqa: E402
 PAPER_TRANSITIONS_PER_S_PER_PROC = 3.6e5 / (2 * 3600 * 18)
 
 
-def collect_rate(n_objects: int, episodes: int, seed: int) -> tuple[float, int, float]:
-    from torchrl.collectors import Collector
-
+def collect_rate(n_objects: int, episodes: int, seed: int, workers: int = 1, pixels: bool = False,
+                 repeats: int = 3) -> tuple[float, int, float, float]:
+    """(median transitions/s, transitions per repeat, median seconds, start-up seconds).
+    The collector starts once (worker processes cost seconds) and is timed per repeat."""
     from tamprl.data import buffers as B
-    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
-    from tamprl.tamp.expert import ExpertPolicy
-    from tamprl.tamp.run import make_solver
+    from tamprl.data.collection import SupervisionCollector
 
-    env = PickPlace2DEnv(n_objects, seed=seed)
-    expert = ExpertPolicy(make_solver("pickplace2d"), n_objects)
-    collector = Collector(env, expert, frames_per_batch=50, total_frames=-1, auto_register_policy_transforms=False)
-    done = kept = 0
     t0 = time.perf_counter()
-    for batch in collector:
-        kept += len(B.supervision(batch)[0])
-        done += int(batch["next", "done"].sum())
-        if done >= episodes:
-            break
-    dt = time.perf_counter() - t0
-    collector.shutdown()
-    return kept / dt, kept, dt
+    rates, kepts, secs = [], [], []
+    with SupervisionCollector("pickplace2d", n_objects, seed, workers=workers, pixels=pixels) as c:
+        startup = time.perf_counter() - t0
+        for _ in range(repeats):
+            task, motion = B.make_buffer(200_000), B.make_buffer(200_000)
+            t = time.perf_counter()
+            st = c.collect(episodes, task, motion, progress=False)
+            dt = time.perf_counter() - t
+            rates.append(st.kept / dt)
+            kepts.append(st.kept)
+            secs.append(dt)
+    return statistics.median(rates), int(statistics.median(kepts)), statistics.median(secs), startup
 
 
 def train_rate(batch_size: int, steps: int = 200) -> float:
@@ -80,20 +81,30 @@ def train_rate(batch_size: int, steps: int = 200) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--objects", default="1,2,5")
-    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--episodes", type=int, default=10, help="episodes per repeat")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--workers", default="1,2", help="collector processes (MultiSyncCollector when > 1)")
+    ap.add_argument("--pixels", action="store_true", help="also render 80x80 RGB frames (OSMesa)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     torch.set_num_threads(1)
-    print("Table 1: expert supervision on one core (Collector + TAMP expert + MuJoCo)")
-    print(f"{'objects':>7}{'episodes':>10}{'transitions':>13}{'seconds':>9}{'trans/s':>9}{'vs paper':>10}")
+    cores = os.cpu_count()
+    print(f"Table 1: expert supervision (collector + TAMP expert + MuJoCo{' + RGB render' if args.pixels else ''}), "
+          f"median of {args.repeats} repeats of {args.episodes} episodes; {cores} cores here")
+    print(f"{'objects':>7}{'workers':>8}{'transitions':>13}{'seconds':>9}{'trans/s':>9}{'per worker':>11}"
+          f"{'vs 1 worker':>12}{'vs paper/proc':>14}{'start s':>8}")
     for n in [int(x) for x in args.objects.split(",")]:
-        rate, kept, dt = collect_rate(n, args.episodes, args.seed)
-        print(f"{n:>7}{args.episodes:>10}{kept:>13}{dt:>9.1f}{rate:>9.1f}{rate / PAPER_TRANSITIONS_PER_S_PER_PROC:>9.0f}x")
-    print("\nTable 2: training steps per second (π_hi + π_lo), one thread")
+        base = None
+        for w in [int(x) for x in args.workers.split(",")]:
+            rate, kept, dt, start = collect_rate(n, args.episodes, args.seed, w, args.pixels, args.repeats)
+            base = base or rate
+            print(f"{n:>7}{w:>8}{kept:>13}{dt:>9.1f}{rate:>9.1f}{rate / w:>11.1f}{rate / base:>11.2f}x"
+                  f"{rate / w / PAPER_TRANSITIONS_PER_S_PER_PROC:>13.0f}x{start:>8.1f}")
+    print("\nTable 2: training steps per second (π_hi + π_lo), one thread, median of 3")
     print(f"{'batch':>7}{'steps/s':>10}{'samples/s':>11}")
     for bs in (64, 256, 1024):
-        r = train_rate(bs)
+        r = statistics.median(train_rate(bs) for _ in range(3))
         print(f"{bs:>7}{r:>10.1f}{r * bs:>11.0f}")
 
 

@@ -19,6 +19,7 @@ from tamprl.data import keys
 
 TASK_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL, keys.TASK, keys.TASK_PARAMS, keys.PLAN_ID)
 MOTION_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.ACTION)
+OPTIONAL_KEYS = (keys.PIXELS,)  # kept in both datasets when the env produces them
 
 
 def make_buffer(capacity: int, batch_size: int = 256) -> TensorDictReplayBuffer:
@@ -30,10 +31,11 @@ def supervision(frames: TensorDictBase) -> tuple[TensorDictBase, TensorDictBase]
     frames = frames.reshape(-1)
     ok = frames[keys.EXPERT_OK].reshape(-1)
     good = frames[ok]
-    motion = good.select(*MOTION_KEYS).clone()
+    extra = [k for k in OPTIONAL_KEYS if k in good.keys()]
+    motion = good.select(*MOTION_KEYS, *extra).clone()
     if keys.EXPERT_ACTION in good.keys(True):
         motion.set(keys.ACTION, good.get(keys.EXPERT_ACTION).clone())  # the label, not the perturbed control
-    return good.select(*TASK_KEYS).clone(), motion
+    return good.select(*TASK_KEYS, *extra).clone(), motion
 
 
 def save_buffer(buffer: TensorDictReplayBuffer, path: str | os.PathLike) -> None:

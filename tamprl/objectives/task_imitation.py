@@ -38,8 +38,9 @@ class TaskImitationLoss(LossModule):
         pass
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        heads = self.task_policy.split(self.task_policy.logits(tensordict))
         task = tensordict.get(self.tensor_keys.task).long()
+        # the slot heads of the labelled type (teacher forcing)
+        heads = self.task_policy.heads(self.task_policy.logits(tensordict), task)
         params = tensordict.get(self.tensor_keys.task_params).long()
         neg = tensordict.get(self.tensor_keys.negative, None)
         neg = torch.zeros_like(task, dtype=torch.bool) if neg is None else neg.reshape(task.shape).bool()

@@ -1,5 +1,13 @@
 """π_hi: observation + goal -> a parameterized abstract action, factored into one
-head for the action type and one per parameter slot (paper 3.2)."""
+head for the action type and one per parameter slot (paper 3.2).
+
+The parameter heads are conditioned on the action type: the trunk emits one set of
+slot logits per type and the chosen type's set is read. With type-independent slot
+heads, two objects broke π_hi: right after "place can0" the type head said
+"moveto-and-grasp" while the object head still said can0 (the label of the place
+rows next door), a combination the expert never shows, and the robot cycled between
+the two forever. Conditioning costs a few output units and removes that mix.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +20,7 @@ from tamprl.policies.mlp import mlp, scaled
 
 class TaskPolicy(TensorDictModuleBase):
     """Writes ``task`` (type index), ``task_params`` (one index per slot) and
-    ``task_logits`` (all heads concatenated: type, then each slot)."""
+    ``task_logits`` (the type logits, then each type's slot logits)."""
 
     def __init__(self, obs_dim: int, goal_dim: int, n_types: int, slot_sizes: tuple[int, ...],
                  slot_used: torch.Tensor, hidden: tuple[int, ...] = (96, 96), lidar_dim: int = 0,
@@ -26,7 +34,7 @@ class TaskPolicy(TensorDictModuleBase):
         self.n_types = n_types
         self.slot_sizes = tuple(slot_sizes)
         self.register_buffer("slot_used", slot_used.clone().bool())  # (n_types, n_slots)
-        self.trunk = mlp(obs_dim + goal_dim + lidar_dim + goal_features_dim, n_types + sum(slot_sizes), hidden)
+        self.trunk = mlp(obs_dim + goal_dim + lidar_dim + goal_features_dim, n_types * (1 + sum(slot_sizes)), hidden)
 
     def logits(self, td) -> torch.Tensor:
         x = scaled(*(td.get(k) for k in self.in_keys))
@@ -34,12 +42,20 @@ class TaskPolicy(TensorDictModuleBase):
             x = torch.cat([x, self.goal_features(td.get(keys.OBSERVATION), td.get(keys.GOAL))], dim=-1)
         return self.trunk(x)
 
-    def split(self, logits: torch.Tensor) -> list[torch.Tensor]:
-        return list(torch.split(logits, (self.n_types, *self.slot_sizes), dim=-1))
+    def heads(self, logits: torch.Tensor, task: torch.Tensor | None = None) -> list[torch.Tensor]:
+        """[type logits, slot-0 logits, slot-1 logits, ...], the slot logits being those
+        of ``task`` (default: the most likely type)."""
+        type_logits, per_type = logits[..., : self.n_types], logits[..., self.n_types :]
+        if task is None:
+            task = type_logits.argmax(-1)
+        per_type = per_type.unflatten(-1, (self.n_types, sum(self.slot_sizes)))
+        idx = task.long().clamp(0, self.n_types - 1)[..., None, None].expand(*task.shape, 1, per_type.shape[-1])
+        slots = torch.gather(per_type, -2, idx).squeeze(-2)
+        return [type_logits, *torch.split(slots, self.slot_sizes, dim=-1)]
 
     def forward(self, td):
         logits = self.logits(td)
-        heads = self.split(logits)
+        heads = self.heads(logits)
         task = heads[0].argmax(-1)
         params = torch.stack([h.argmax(-1) for h in heads[1:]], dim=-1)
         # slots an action type does not use read -1 (the loss ignores them too)

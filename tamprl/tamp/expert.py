@@ -57,7 +57,7 @@ class ExpertPolicy(TensorDictModuleBase):
         self.max_replans = max_replans_per_episode
         self.in_keys = [keys.OBSERVATION, keys.GOAL, "step_count", keys.PROBLEM_SEED]
         self.out_keys = [keys.ACTION, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.EXPERT_OK, keys.PLAN_ID,
-                         keys.EXPERT_ACTION]
+                         keys.EXPERT_ACTION, keys.EXPERT_PLANS, keys.EXPERT_FAILURES]
         self._envs: dict[int, _EnvState] = {}
         self._next_plan_id = 0
         self.plans = self.failures = 0
@@ -82,6 +82,7 @@ class ExpertPolicy(TensorDictModuleBase):
             state = self._envs[i] = _EnvState()
             self._plan(state, obs, goal, seed, step)
         pose = np.array([obs[0], obs[1], np.arctan2(obs[3], obs[2])])
+        obj_pos = obs[5 : 5 + 2 * self.n_objects].reshape(self.n_objects, 2)
         for _ in range(2):  # follow the current plan; if it has nothing left, plan once more
             if not state.ok:
                 return None, state
@@ -97,7 +98,7 @@ class ExpertPolicy(TensorDictModuleBase):
                             break
                         s = state.steps[state.index]
                         state.program = ActionProgram(s.action, s.traj)
-                    cmd = state.program.command(pose)
+                    cmd = state.program.command(pose, obj_pos)
             if cmd is not None:
                 return cmd, state
             # the plan is finished or left behind but the episode goes on: plan again
@@ -144,6 +145,9 @@ class ExpertPolicy(TensorDictModuleBase):
         tensordict.set(keys.ATTENTION, att.reshape(*shape, -1))
         tensordict.set(keys.EXPERT_OK, torch.from_numpy(ok).reshape(shape))
         tensordict.set(keys.PLAN_ID, torch.from_numpy(plan_id).reshape(shape))
+        # running counts, readable from the frames when the expert lives in a worker process
+        tensordict.set(keys.EXPERT_PLANS, torch.full(shape, self.plans, dtype=torch.int64))
+        tensordict.set(keys.EXPERT_FAILURES, torch.full(shape, self.failures, dtype=torch.int64))
         return tensordict
 
 

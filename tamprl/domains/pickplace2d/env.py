@@ -6,6 +6,7 @@ so the expert policy can plan from a TensorDict alone, inside any collector proc
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -13,6 +14,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from tamprl.data import keys
+from tamprl.rendering import make_renderer
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.sim import TRACK_SPEED_MARGIN, PickPlaceSim
 from tamprl.domains.pickplace2d.symbolic import check_object_count, object_names, target_names
@@ -62,16 +64,26 @@ def decode_world(obs: np.ndarray, n_objects: int) -> World:
 
 class PickPlace2DEnv(EnvBase):
     """Move ``n_objects`` cylinders onto their targets; success when each is within its
-    radius of its target (judged from the MuJoCo state)."""
+    radius of its target (judged from the MuJoCo state).
 
-    def __init__(self, n_objects: int = 1, max_steps: int | None = None, seed: int = 0, device="cpu"):
+    ``pixels=True`` adds an RGB frame from the top camera (``pixel_size`` square,
+    uint8 HWC) rendered offscreen by MuJoCo; see :mod:`tamprl.rendering`."""
+
+    def __init__(self, n_objects: int = 1, max_steps: int | None = None, seed: int = 0, device="cpu",
+                 pixels: bool = False, pixel_size: int = 80):
         check_object_count(n_objects)
         super().__init__(device=device, batch_size=torch.Size([]))
         self.n_objects = n_objects
         self.max_steps = max_steps or STEPS_PER_OBJECT * n_objects
         self.sim = PickPlaceSim(n_objects)
+        self.pixel_size = pixel_size
+        self._renderer = make_renderer(self.sim.model, pixel_size, pixel_size) if pixels else None
+        self._scene_option = mujoco.MjvOption()
+        self._scene_option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False  # no LIDAR rays in the picture
+        pixel_spec = {keys.PIXELS: Bounded(0, 255, (pixel_size, pixel_size, 3), dtype=torch.uint8)} if pixels else {}
         self.observation_spec = Composite(
             {
+                **pixel_spec,
                 keys.OBSERVATION: Unbounded((obs_dim(n_objects),), dtype=torch.float32),
                 keys.LIDAR: Bounded(0.0, geo.LIDAR_RANGE, (geo.LIDAR_BEAMS,), dtype=torch.float32),
                 keys.GOAL: Unbounded((goal_dim(n_objects),), dtype=torch.float32),
@@ -162,6 +174,7 @@ class PickPlace2DEnv(EnvBase):
             keys.PROBLEM_SEED: torch.tensor([-1 if self.problem.seed is None else self.problem.seed]),
             "step_count": torch.tensor([self._steps]),
             keys.SUCCESS: torch.tensor([success]),
+            **({keys.PIXELS: torch.from_numpy(self.render())} if self._renderer is not None else {}),
             "done": torch.tensor([success or truncated]),
             "terminated": torch.tensor([success]),
             "truncated": torch.tensor([truncated]),
@@ -169,6 +182,19 @@ class PickPlace2DEnv(EnvBase):
         if reward is not None:
             out["reward"] = torch.tensor([reward], dtype=torch.float32)
         return TensorDict(out, batch_size=[])
+
+    def render(self) -> np.ndarray:
+        """The top camera's RGB frame, (pixel_size, pixel_size, 3) uint8."""
+        if self._renderer is None:
+            self._renderer = make_renderer(self.sim.model, self.pixel_size, self.pixel_size)
+        self._renderer.update_scene(self.sim.data, camera="top", scene_option=self._scene_option)
+        return self._renderer.render().copy()
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close(raise_if_closed=raise_if_closed)
 
     @property
     def object_names(self) -> list[str]:

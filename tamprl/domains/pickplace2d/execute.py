@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamprl.domains.pickplace2d.domain import parse_action
+from tamprl.domains.pickplace2d.geometry import TARGETS
 from tamprl.domains.pickplace2d.sim import PickPlaceSim, Tracker, hold_command, retime
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, goal_satisfied
 
@@ -18,6 +19,12 @@ GRIPPER_STEPS = 5  # control steps spent closing or opening the gripper
 # well inside its target's radius (0.3), and a generous end makes "over the target,
 # now place" a clear state for π_hi.
 ARRIVAL_TOL = {"moveto-and-grasp": 0.05, "transfer": 0.12, "place-and-retreat": 0.1}
+# A transfer also ends as soon as its postcondition holds: the carried object's centre
+# within this distance of the target's. The switch to "place" is then a function of
+# what π_hi observes, not of where the re-timed reference happens to be, so a π_lo
+# that arrives with a slightly different heading still gets "place" (paper, appendix A:
+# an abstract action runs until its postconditions hold).
+TRANSFER_DONE_TOL = 0.1
 
 
 class ActionProgram:
@@ -29,8 +36,10 @@ class ActionProgram:
 
     def __init__(self, action: str, traj: np.ndarray):
         self.action = action
-        name, _ = parse_action(action)
+        name, args = parse_action(action)
         self.tol = ARRIVAL_TOL[name]
+        # transfer: (object index, target centre) for the postcondition check
+        self._placed_at = (int(args[0][3:]), TARGETS[int(args[1][4:])]) if name == "transfer" else None
         self.phases: list[tuple] = []
         if name == "place-and-retreat":
             self.phases.append(("grip", False, GRIPPER_STEPS))
@@ -70,11 +79,18 @@ class ActionProgram:
             and abs(float((end[2] - pose[2] + np.pi) % (2 * np.pi) - np.pi)) < self.tol
         )
 
-    def command(self, pose: np.ndarray) -> np.ndarray | None:
-        """The next control, or None when the action is finished."""
+    def _postcondition(self, obj_pos: np.ndarray | None) -> bool:
+        if self._placed_at is None or obj_pos is None:
+            return False
+        i, target = self._placed_at
+        return float(np.hypot(*(np.asarray(obj_pos)[i] - target))) < TRANSFER_DONE_TOL
+
+    def command(self, pose: np.ndarray, obj_pos: np.ndarray | None = None) -> np.ndarray | None:
+        """The next control, or None when the action is finished. ``obj_pos`` (n, 2)
+        lets a transfer end on its postcondition."""
         while True:
             if self._phase >= 0 and self._tracker is not None and not self._tracker.done:
-                if not self._arrived(pose):
+                if not self._arrived(pose) and not self._postcondition(obj_pos):
                     self.target = self._tracker.target
                     return self._tracker.command(pose)
                 self._tracker.steps = self._tracker.total  # arrived: end the phase
@@ -108,7 +124,7 @@ def execute_plan(problem: PickPlaceProblem, steps, sim: PickPlaceSim | None = No
     message = ""
     for step in steps:
         program = ActionProgram(step.action, step.traj)
-        while (cmd := program.command(_pose(sim))) is not None:
+        while (cmd := program.command(_pose(sim), sim.state()["obj_pos"])) is not None:
             sim.step(cmd)
             n_steps += 1
             e = program.target - _pose(sim)
