@@ -5,8 +5,9 @@ seed: 0
 collect:
   episodes_per_round: 20
   action_noise: 0.2  # perturbed execution, clean labels (DART)
+  workers: 2  # collector processes (MultiSyncCollector)
 train:
-  rounds: 60
+  rounds: 40
   steps_per_round: 500
   batch_size: 256
   time_budget_min: 60

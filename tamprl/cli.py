@@ -156,8 +156,8 @@ def _eval_main(argv: list[str]) -> int:
         return EXIT_BAD_INPUT
     res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json)
     out = {"checkpoint": args.checkpoint, "objects": recipe.objects, "policy": recipe.policy.kind, **res.to_dict()}
-    if args.json:
-        print(json.dumps(out))
+    if args.json:  # strict JSON: no NaN (mean_length when nothing succeeded)
+        print(json.dumps({k: (None if isinstance(v, float) and v != v else v) for k, v in out.items()}))
     else:
         print(
             f"{args.checkpoint}: success {100 * res.success_rate:.1f}% over {res.episodes} episodes, "
@@ -201,6 +201,25 @@ def _export_main(argv: list[str]) -> int:
     return EXIT_OK
 
 
+def _export_mcap_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(
+        prog="tamprl export-mcap",
+        description="Write a run's plans, trajectories, rollouts and metrics to MCAP (opens in Foxglove).",
+    )
+    parser.add_argument("run_dir", metavar="RUN_DIR")
+    parser.add_argument("out", metavar="OUT.mcap")
+    args = parser.parse_args(argv)
+    from tamprl.export.mcap_export import export_mcap
+
+    try:
+        counts = export_mcap(args.run_dir, args.out)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"tamprl export-mcap: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{args.out}: " + " ".join(f"{channel}={n}" for channel, n in counts.items()))
+    return EXIT_OK
+
+
 COMMANDS = {
     "plan": (_plan_main, "solve and execute a sampled TAMP problem"),
     "task-plan": (_task_plan_main, "run the task planner on PDDL files"),
@@ -208,6 +227,7 @@ COMMANDS = {
     "eval": (_eval_main, "evaluate a trained checkpoint"),
     "inspect": (_inspect_main, "summarize a saved replay buffer"),
     "export-policy": (_export_main, "slim a checkpoint for shipping (evaluates, does not resume)"),
+    "export-mcap": (_export_mcap_main, "write a run's plans, trajectories, rollouts and metrics to MCAP"),
 }
 
 

@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+from torch.optim.swa_utils import AveragedModel
 from tqdm import tqdm
 
 from tamprl.data import buffers as B
 from tamprl.data.collection import SupervisionCollector
+from tamprl.data.run_log import RunLog
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d import geometry as geo
@@ -41,7 +42,7 @@ def build_policy(recipe: Recipe):
     task = TaskPolicy(
         obs_dim(n), goal_dim(n), len(features.SCHEMA_NAMES), (n, geo.N_TARGETS), features.SLOT_USED,
         tuple(recipe.policy.task_hidden),
-        goal_features=lambda o, g: features.goal_progress(o, g, n), goal_features_dim=3 * n,
+        goal_features=lambda o, g: features.task_features(o, g, n), goal_features_dim=features.task_features_dim(n),
     )
     attention = AttentionModule(lambda o, t, p: features.attention(o, t, p, n))
     motion = MotionPolicy(
@@ -49,6 +50,20 @@ def build_policy(recipe: Recipe):
         tuple(recipe.policy.motion_hidden),
     )
     return HierarchicalPolicy(task, attention, motion)
+
+
+def _ema_with_warmup(decay: float):
+    """EMA whose decay ramps up as min(decay, (1 + n) / (10 + n)) over the first updates
+    (as TensorFlow's ExponentialMovingAverage with num_updates): with a fixed 0.999 a
+    short run would still carry half its random initialization after 700 steps."""
+
+    @torch.no_grad()
+    def update(averaged: list, current: list, n) -> None:
+        n = float(n)
+        d = min(decay, (1.0 + n) / (10.0 + n))
+        torch._foreach_lerp_(averaged, current, 1.0 - d)  # one fused update for all tensors
+
+    return update
 
 
 def _atomic_torch_save(obj, path: Path) -> None:
@@ -75,8 +90,9 @@ class EvalResult:
 
 @torch.no_grad()
 def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = False, pixels: bool = False,
-             pixel_size: int = 80) -> EvalResult:
-    """Roll the learned policy out on problems seeded seed, seed+1, ...: no planner."""
+             pixel_size: int = 80, run_log=None, log_rollouts: int = 3, weights_version: int = 0) -> EvalResult:
+    """Roll the learned policy out on problems seeded seed, seed+1, ...: no planner.
+    The first ``log_rollouts`` episodes go to ``run_log`` (robot path, outcome)."""
     env = PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size)
     succ, reduced, lengths = 0, [], []
     for i in tqdm(range(episodes), desc="eval", leave=False, disable=not progress):
@@ -88,6 +104,9 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
         reduced.append(100.0 * (d0 - env._goal_distance()) / max(d0, 1e-9))
         if ok:
             lengths.append(roll.shape[0])
+        if run_log is not None and i < log_rollouts:
+            xy = roll["next", keys.OBSERVATION][:, :2].numpy()
+            run_log.log_rollout("evaluator", seed + i, ok, roll.shape[0], xy, weights_version)
     return EvalResult(succ / episodes, float(np.mean(reduced)), float(np.mean(lengths)) if lengths else float("nan"), episodes)
 
 
@@ -116,7 +135,7 @@ class Trainer:
                 self.policy.parameters(), lr=recipe.train.motion_lr, weight_decay=recipe.train.motion_l2
             )
         d = recipe.train.ema_decay
-        self.ema = AveragedModel(self.policy, multi_avg_fn=get_ema_multi_avg_fn(d)) if d > 0 else None
+        self.ema = AveragedModel(self.policy, multi_avg_fn=_ema_with_warmup(d)) if d > 0 else None
         cap = recipe.buffers.capacity
         self.task_buffer = B.make_buffer(cap, recipe.train.batch_size)
         self.motion_buffer = B.make_buffer(cap, recipe.train.batch_size)
@@ -125,6 +144,7 @@ class Trainer:
         self.history: list[dict] = []
         self.episodes_collected = 0
         self._collector: SupervisionCollector | None = None
+        self.run_log = RunLog(self.run_dir)  # events for tamprl export-mcap
         self._maybe_resume()
 
     @property
@@ -181,6 +201,7 @@ class Trainer:
             self._collector = SupervisionCollector(
                 r.domain, r.objects, r.seed * 100_003 + self.round, workers=r.collect.workers,
                 action_noise=r.collect.action_noise, pixels=r.env.pixels, pixel_size=r.env.pixel_size,
+                run_dir=self.run_dir,
             )
         stats = self._collector.collect(r.collect.episodes_per_round, self.task_buffer, self.motion_buffer,
                                         desc=f"round {self.round + 1}: expert episodes", progress=self.progress)
@@ -226,13 +247,15 @@ class Trainer:
         while self.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.time_budget_min:
             stats = self.collect()
             stats.update(self.fit(r.train.steps_per_round))
-            ev = evaluate(self.eval_policy, r.objects, r.eval.episodes, r.eval.seed)
+            ev = evaluate(self.eval_policy, r.objects, r.eval.episodes, r.eval.seed, run_log=self.run_log,
+                          weights_version=self.round + 1)
             self.round += 1
             self.elapsed = time.perf_counter() - start
             evd = {("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}
             row = {"round": self.round, "wall_s": round(self.elapsed, 1), **stats, **evd,
                    "task_buffer": len(self.task_buffer), "motion_buffer": len(self.motion_buffer)}
             self.history.append(row)
+            self.run_log.log_metrics(self.round, {k: v for k, v in row.items() if isinstance(v, (int, float))})
             if logger is not None:
                 for k, v in row.items():
                     if isinstance(v, (int, float)) and k != "round":
@@ -265,7 +288,7 @@ class Trainer:
         fig, ax = plt.subplots(figsize=(6, 3.5))
         ax.plot(t, s, "o-")
         ax.set_xlabel("wall-clock minutes")
-        ax.set_ylabel("held-out success %")
+        ax.set_ylabel(f"held-out success % ({self.recipe.eval.episodes} episodes)")
         ax.set_ylim(-2, 102)
         ax.grid(alpha=0.3)
         ax.set_title(f"{self.recipe.domain}, {self.recipe.objects} object(s), {self.recipe.policy.kind}", fontsize=9)

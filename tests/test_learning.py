@@ -146,6 +146,13 @@ def test_train_resume_eval_inspect(tmp_path):
     plain = TensorDictReplayBuffer(storage=LazyMemmapStorage(5000))
     plain.loads(run / "buffers" / "motion")
     assert len(plain) == hist[0]["kept"]
+    # the run's event log: the experts' plans and trajectories, evaluation rollouts, metrics
+    out = subprocess.run([sys.executable, "-m", "tamprl.cli", "export-mcap", str(run), str(tmp_path / "run.mcap")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    counts = dict(kv.split("=") for kv in out.stdout.split()[1:])
+    assert int(counts["plans"]) == hist[0]["plans"] and int(counts["trajectories"]) >= 3 * hist[0]["plans"] - 3
+    assert int(counts["rollouts"]) == 2 and int(counts["metrics"]) == 1
     # the shipped weights are the moving average, not the last iterate
     state = torch.load(run / "checkpoint.pt", weights_only=False)
     name = "module.2.nets.0.0.weight"
@@ -204,8 +211,40 @@ def test_train_cli_overrides_and_bad_recipe(tmp_path):
     assert out.returncode == 2 and "bad.yaml: unknown key trian" in out.stderr
 
 
-def test_shipped_checkpoint_evaluates_on_a_fresh_clone():
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-1obj-nofeedback.pt")
-    assert recipe.objects == 1 and recipe.policy.kind == "hierarchical"
-    res = evaluate(policy, 1, 10, seed=2_000_000)  # seeded: the same 10 held-out problems every run
+@pytest.mark.parametrize("objects", [1, 2])
+def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects):
+    policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-{objects}obj-nofeedback.pt")
+    assert recipe.objects == objects and recipe.policy.kind == "hierarchical"
+    res = evaluate(policy, objects, 10, seed=2_000_000)  # seeded: the same 10 held-out problems every run
     assert res.success_rate >= 0.8 and res.distance_reduced > 75
+
+
+def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
+    """SIGKILL in the middle of round 2; the same command continues from round 1's
+    checkpoint and buffers."""
+    import os
+    import signal
+    import time
+
+    run = tmp_path / "run"
+    args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke.yaml", "--out", str(run), "train.rounds=3",
+            "collect.episodes_per_round=2", "train.steps_per_round=400", "eval.episodes=1", "--quiet"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    ck = run / "checkpoint.pt"
+    deadline = time.time() + 240
+    while not ck.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert ck.exists(), "no checkpoint after round 1"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    first = torch.load(ck, weights_only=False)
+    assert first["round"] in (1, 2)
+    kept = first["history"][0]["kept"]
+    out = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    final = torch.load(ck, weights_only=False)
+    assert final["round"] == 3 and len(final["history"]) == 3
+    assert final["history"][0]["kept"] == kept  # round 1 was not redone
+    assert not (run / "buffers" / "motion.tmp").exists()
+    # nothing lost (a kill between the buffer swap and the checkpoint write keeps the extra rows)
+    assert len(B.load_buffer(run / "buffers" / "motion", 20000)) >= sum(h["kept"] for h in final["history"])

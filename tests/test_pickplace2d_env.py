@@ -8,7 +8,8 @@ from torchrl.envs.utils import check_env_specs
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d import geometry as geo
-from tamprl.domains.pickplace2d.execute import TRANSFER_DONE_TOL
+from tamprl.domains.pickplace2d.execute import RETREAT_DONE_TOL, TRANSFER_DONE_TOL
+from tamprl.domains.pickplace2d.predicates import STANDOFF
 from tamprl.domains.pickplace2d.env import PickPlace2DEnv, decode_goal, decode_world, encode_goal
 from tamprl.domains.pickplace2d.world import sample_problem
 from tamprl.tamp.expert import ExpertPolicy
@@ -70,6 +71,14 @@ def test_expert_solves_episodes_and_labels_them(n_objects):
     carried = objs[torch.arange(len(obs)), params[:, 0]]
     dist = (carried - torch.as_tensor(geo.TARGETS, dtype=torch.float32)[params[:, 1]]).norm(dim=-1)
     assert dist.min() >= TRANSFER_DONE_TOL
+    # and a place-and-retreat ends once the gripper has backed off (no "place" row beyond that)
+    place = roll[keys.TASK] == 2
+    if place.any():
+        obs, params = roll[keys.OBSERVATION][place], roll[keys.TASK_PARAMS][place]
+        objs = obs[:, 5 : 5 + 2 * n_objects].reshape(-1, n_objects, 2)
+        grasp = obs[:, :2] + geo.GRASP_OFFSET * obs[:, 2:4]
+        backed_off = (grasp - objs[torch.arange(len(obs)), params[:, 0]]).norm(dim=-1)
+        assert backed_off.max() <= STANDOFF - RETREAT_DONE_TOL
 
 
 def test_expert_with_perturbed_execution_still_succeeds_and_labels_clean_controls():

@@ -48,6 +48,21 @@ def collect_rate(n_objects: int, episodes: int, seed: int, workers: int = 1, pix
     return statistics.median(rates), int(statistics.median(kepts)), statistics.median(secs), startup
 
 
+def env_step_ms(n_objects: int, pixels: bool, steps: int = 100, repeats: int = 3) -> float:
+    """Median over repeats of the mean milliseconds per env step (random actions)."""
+    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+
+    env = PickPlace2DEnv(n_objects, seed=0, pixels=pixels)
+    env.rollout(5)
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        env.rollout(steps, break_when_any_done=False)
+        out.append(1000 * (time.perf_counter() - t) / steps)
+    env.close()
+    return statistics.median(out)
+
+
 def train_rate(batch_size: int, steps: int = 200) -> float:
     from tensordict import TensorDict
 
@@ -84,23 +99,29 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=10, help="episodes per repeat")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", default="1,2", help="collector processes (MultiSyncCollector when > 1)")
-    ap.add_argument("--pixels", action="store_true", help="also render 80x80 RGB frames (OSMesa)")
+    ap.add_argument("--pixels", action="store_true", help="also time env steps with 80x80 RGB frames (OSMesa)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     torch.set_num_threads(1)
     cores = os.cpu_count()
-    print(f"Table 1: expert supervision (collector + TAMP expert + MuJoCo{' + RGB render' if args.pixels else ''}), "
+    print(f"Table 1: expert supervision (collector + TAMP expert + MuJoCo, state observations), "
           f"median of {args.repeats} repeats of {args.episodes} episodes; {cores} cores here")
     print(f"{'objects':>7}{'workers':>8}{'transitions':>13}{'seconds':>9}{'trans/s':>9}{'per worker':>11}"
           f"{'vs 1 worker':>12}{'vs paper/proc':>14}{'start s':>8}")
     for n in [int(x) for x in args.objects.split(",")]:
         base = None
         for w in [int(x) for x in args.workers.split(",")]:
-            rate, kept, dt, start = collect_rate(n, args.episodes, args.seed, w, args.pixels, args.repeats)
+            rate, kept, dt, start = collect_rate(n, args.episodes, args.seed, w, False, args.repeats)
             base = base or rate
             print(f"{n:>7}{w:>8}{kept:>13}{dt:>9.1f}{rate:>9.1f}{rate / w:>11.1f}{rate / base:>11.2f}x"
                   f"{rate / w / PAPER_TRANSITIONS_PER_S_PER_PROC:>13.0f}x{start:>8.1f}")
+    if args.pixels:
+        print("\nTable 3: env step with and without an 80x80 RGB frame (random actions), ms, median of 3 x 100 steps")
+        print(f"{'objects':>7}{'state':>8}{'+pixels':>9}{'ratio':>8}")
+        for n in [int(x) for x in args.objects.split(",")]:
+            a, b = env_step_ms(n, False), env_step_ms(n, True)
+            print(f"{n:>7}{a:>8.2f}{b:>9.2f}{b / a:>7.1f}x")
     print("\nTable 2: training steps per second (π_hi + π_lo), one thread, median of 3")
     print(f"{'batch':>7}{'steps/s':>10}{'samples/s':>11}")
     for bs in (64, 256, 1024):

@@ -25,12 +25,14 @@ def make_env(n_objects: int, seed: int, pixels: bool = False, pixel_size: int = 
     return PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size)
 
 
-def make_expert(domain: str, n_objects: int, action_noise: float, seed: int):
+def make_expert(domain: str, n_objects: int, action_noise: float, seed: int, run_dir=None, node: str = "expert"):
+    from tamprl.data.run_log import RunLog
     from tamprl.tamp.expert import ExpertPolicy
     from tamprl.tamp.run import make_solver
 
     torch.set_num_threads(1)
-    return ExpertPolicy(make_solver(domain), n_objects, action_noise=action_noise, seed=seed)
+    log = RunLog(run_dir) if run_dir is not None else None
+    return ExpertPolicy(make_solver(domain), n_objects, action_noise=action_noise, seed=seed, run_log=log, node=node)
 
 
 @dataclass
@@ -51,7 +53,8 @@ class SupervisionCollector:
     worker processes costs seconds, a training round should not pay it every time."""
 
     def __init__(self, domain: str, n_objects: int, seed: int, workers: int = 1, action_noise: float = 0.0,
-                 pixels: bool = False, pixel_size: int = 80):
+                 pixels: bool = False, pixel_size: int = 80, run_dir=None):
+        """``run_dir``: the experts log their plans and trajectories to its event log."""
         from torchrl.collectors import Collector, MultiSyncCollector
 
         from tamprl.domains.pickplace2d.env import STEPS_PER_OBJECT
@@ -60,7 +63,8 @@ class SupervisionCollector:
         steps = STEPS_PER_OBJECT * n_objects
         seeds = [seed * 1_000 + w for w in range(workers)] if workers > 1 else [seed]
         envs = [partial(make_env, n_objects, s, pixels, pixel_size) for s in seeds]
-        experts = [partial(make_expert, domain, n_objects, action_noise, s) for s in seeds]
+        experts = [partial(make_expert, domain, n_objects, action_noise, s, run_dir, f"expert-{w}")
+                   for w, s in enumerate(seeds)]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             if workers == 1:

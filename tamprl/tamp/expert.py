@@ -9,6 +9,7 @@ transition never reaches a buffer.
 
 from __future__ import annotations
 
+import time
 import warnings
 from dataclasses import dataclass, field
 
@@ -44,8 +45,12 @@ class ExpertPolicy(TensorDictModuleBase):
     """Plans with a :class:`TAMPSolver` and tracks the refined trajectories."""
 
     def __init__(self, solver: TAMPSolver, n_objects: int, max_replans_per_episode: int = 3,
-                 action_noise: float = 0.0, seed: int = 0):
+                 action_noise: float = 0.0, seed: int = 0, run_log=None, node: str = "expert"):
+        """``run_log``: a :class:`~tamprl.data.run_log.RunLog` that gets every plan and
+        refined trajectory (for ``tamprl export-mcap``)."""
         super().__init__()
+        self.run_log = run_log
+        self.node = node
         # Executed velocities are perturbed by N(0, action_noise) (DART, Laskey et al.
         # 2017) while the clean control is the label: the data then shows how the
         # tracking controller recovers from small deviations, which plain
@@ -65,10 +70,16 @@ class ExpertPolicy(TensorDictModuleBase):
     def _plan(self, state: _EnvState, obs: np.ndarray, goal: np.ndarray, seed: int, step: int) -> None:
         world = decode_world(obs, self.n_objects)
         problem = PickPlaceProblem(world, decode_goal(goal, self.n_objects), seed)
+        t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             sol = self.solver.solve(problem, seed=(max(seed, 0) * 7919 + step) % (2**31))
         self.plans += 1
+        if self.run_log is not None:
+            self.run_log.log_plan(self.node, seed, sol.actions, sol.solved, time.perf_counter() - t0)
+            for s in sol.steps:
+                self.run_log.log_trajectory(self.node, seed, self._next_plan_id, s.action, s.traj, s.iterations,
+                                            s.time_s, s.warm)
         state.steps, state.index, state.program = sol.steps, -1, None
         state.ok = sol.solved and len(sol.steps) > 0
         state.plan_id = self._next_plan_id

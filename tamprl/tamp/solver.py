@@ -16,6 +16,7 @@ import numpy as np
 
 from tamprl.core.predicate import Violation
 from tamprl.motion.config import SCOConfig
+from tamprl.motion.resample import resample
 from tamprl.motion.sco import SCOSolver
 from tamprl.task.fast_downward import FastDownwardPlanner
 from tamprl.task.grounded import Unsolvable
@@ -26,8 +27,9 @@ class RefinedAction:
     action: str
     traj: np.ndarray  # (T, d) planned poses
     iterations: int
-    time_s: float
+    time_s: float  # SCO time (without producing a warm start)
     attempts: int
+    warm: bool = False  # started from a policy rollout (motion feedback)
 
 
 @dataclass
@@ -65,11 +67,15 @@ class TAMPSolver:
     """Solves a domain's problems; ``domain`` supplies grounding, SCO problems and the
     translation of violated constraints into fluents, so this loop names no domain."""
 
-    def __init__(self, domain, planner, config: TAMPConfig | None = None):
+    def __init__(self, domain, planner, config: TAMPConfig | None = None, warm_start=None):
+        """``warm_start(world, action)``: a path to start SCO from and to stay near (motion
+        feedback, :mod:`tamprl.tamp.feedback`), or None for the cold initialization."""
         self.domain = domain
         self.planner = planner
         self.config = config or TAMPConfig()
         self.sco = SCOSolver(self.config.sco)
+        self.warm_start = warm_start
+        self.path_weights = getattr(domain, "path_weights", None)
 
     def refine(self, world, action: str, rng: np.random.Generator, stats: TAMPStats, reference=None, init=None):
         """Refine one action from ``world``; returns (RefinedAction | None, violations)."""
@@ -79,9 +85,9 @@ class TAMPSolver:
         for attempt in range(self.config.attempts):
             problem = self.domain.motion_problem(world, action, rng, attempt)
             if attempt == 0 and init is not None:
-                problem.init = np.array(init, dtype=np.float64)
+                problem.init = resample(init, len(problem.init), self.path_weights)
                 problem.init[0] = world.robot
-            problem.reference = reference
+            problem.reference = None if reference is None else resample(reference, len(problem.init), self.path_weights)
             result = self.sco.solve(problem)
             stats.refinements += 1
             iterations += result.iterations
@@ -89,7 +95,7 @@ class TAMPSolver:
                 elapsed = time.perf_counter() - start
                 stats.refine_s += elapsed
                 stats.sco_iterations += iterations
-                return RefinedAction(action, result.traj, iterations, elapsed, attempt + 1), []
+                return RefinedAction(action, result.traj, iterations, elapsed, attempt + 1, init is not None), []
             violations = result.violations
         stats.refine_s += time.perf_counter() - start
         stats.sco_iterations += iterations
@@ -123,7 +129,8 @@ class TAMPSolver:
                     return TAMPSolution(
                         False, [p[0] for p in prefix], stats, f"time budget {cfg.time_budget_s:g}s spent", world
                     )
-                step, violations = self.refine(world, action, rng, stats)
+                warm = self.warm_start(world, action) if self.warm_start is not None else None
+                step, violations = self.refine(world, action, rng, stats, reference=warm, init=warm)
                 if step is None:
                     new = self.domain.failure_fluents(action, violations)
                     # Back up to the last state with an empty gripper, the replan's start.

@@ -60,6 +60,8 @@ class PickPlace2DDomain:
     # FF's cover tie-break gives one grasp, transfer and place per object here (with
     # the published one FF detours through spare targets: bad demonstrations).
     planner_options = {"ff": {"achievers": "cover"}}
+    # Path length when a rollout is resampled to a horizon: |dx| + |dy| + 0.3 |dtheta|.
+    path_weights = np.array([1.0, 1.0, 0.3])
 
     # -- task planning --
     def ground_task(self, world: World, extra: frozenset[str], goal: tuple[str, ...]) -> GroundTask:

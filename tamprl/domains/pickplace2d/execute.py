@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamprl.domains.pickplace2d.domain import parse_action
-from tamprl.domains.pickplace2d.geometry import TARGETS
+from tamprl.domains.pickplace2d.geometry import GRASP_OFFSET, TARGETS
+from tamprl.domains.pickplace2d.predicates import STANDOFF
 from tamprl.domains.pickplace2d.sim import PickPlaceSim, Tracker, hold_command, retime
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, goal_satisfied
 
@@ -25,6 +26,9 @@ ARRIVAL_TOL = {"moveto-and-grasp": 0.05, "transfer": 0.12, "place-and-retreat": 
 # that arrives with a slightly different heading still gets "place" (paper, appendix A:
 # an abstract action runs until its postconditions hold).
 TRANSFER_DONE_TOL = 0.1
+# Likewise a place-and-retreat ends once the gripper has backed off this close to its
+# full standoff from the released object: "retreated" is then visible in the state.
+RETREAT_DONE_TOL = 0.15
 
 
 class ActionProgram:
@@ -38,8 +42,10 @@ class ActionProgram:
         self.action = action
         name, args = parse_action(action)
         self.tol = ARRIVAL_TOL[name]
-        # transfer: (object index, target centre) for the postcondition check
-        self._placed_at = (int(args[0][3:]), TARGETS[int(args[1][4:])]) if name == "transfer" else None
+        # what the postcondition check needs: the object, and for a transfer its target
+        self._name = name
+        self._obj = int(args[0][3:])
+        self._target = TARGETS[int(args[1][4:])] if name == "transfer" else None
         self.phases: list[tuple] = []
         if name == "place-and-retreat":
             self.phases.append(("grip", False, GRIPPER_STEPS))
@@ -79,18 +85,23 @@ class ActionProgram:
             and abs(float((end[2] - pose[2] + np.pi) % (2 * np.pi) - np.pi)) < self.tol
         )
 
-    def _postcondition(self, obj_pos: np.ndarray | None) -> bool:
-        if self._placed_at is None or obj_pos is None:
+    def _postcondition(self, pose: np.ndarray, obj_pos: np.ndarray | None) -> bool:
+        """Checked while tracking: transfer, the object over its target; place-and-retreat
+        (after the gripper opened), the gripper backed off from the object."""
+        if obj_pos is None or self._name == "moveto-and-grasp":
             return False
-        i, target = self._placed_at
-        return float(np.hypot(*(np.asarray(obj_pos)[i] - target))) < TRANSFER_DONE_TOL
+        obj = np.asarray(obj_pos)[self._obj]
+        if self._name == "transfer":
+            return float(np.hypot(*(obj - self._target))) < TRANSFER_DONE_TOL
+        grasp = pose[:2] + GRASP_OFFSET * np.array([np.cos(pose[2]), np.sin(pose[2])])
+        return float(np.hypot(*(grasp - obj))) > STANDOFF - RETREAT_DONE_TOL
 
     def command(self, pose: np.ndarray, obj_pos: np.ndarray | None = None) -> np.ndarray | None:
         """The next control, or None when the action is finished. ``obj_pos`` (n, 2)
-        lets a transfer end on its postcondition."""
+        lets an action end on its postcondition."""
         while True:
             if self._phase >= 0 and self._tracker is not None and not self._tracker.done:
-                if not self._arrived(pose) and not self._postcondition(obj_pos):
+                if not self._arrived(pose) and not self._postcondition(pose, obj_pos):
                     self.target = self._tracker.target
                     return self._tracker.command(pose)
                 self._tracker.steps = self._tracker.total  # arrived: end the phase

@@ -60,3 +60,21 @@ def goal_progress(observation: torch.Tensor, goal: torch.Tensor, n_objects: int)
     disp = targets - objs
     dist = torch.sqrt((disp * disp).sum(-1, keepdim=True) + 1e-8)
     return torch.cat([disp, dist], dim=-1).flatten(-2)
+
+
+def held_target(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """(..., N_TARGETS): the goal target of the held object, one-hot (zeros when nothing
+    is held). The target head of π_hi reads it off directly; from the scaled goal
+    vector it confused neighbouring targets."""
+    held = observation[..., 5 + 2 * n_objects : 5 + 3 * n_objects]
+    onehots = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))[..., : geo.N_TARGETS]
+    return (held[..., None] * onehots).sum(-2)
+
+
+def task_features(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """What π_hi gets besides the observation and the goal: (..., 3 n + N_TARGETS)."""
+    return torch.cat([goal_progress(observation, goal, n_objects), held_target(observation, goal, n_objects)], -1)
+
+
+def task_features_dim(n_objects: int) -> int:
+    return 3 * n_objects + geo.N_TARGETS

@@ -1,0 +1,81 @@
+"""Motion feedback (paper 3.3): SCO warm-started from a rollout of the current π_lo.
+
+Before refining an action, π_lo is rolled out for it in MuJoCo from the action's start
+state; the rollout, resampled to the schema's horizon, is SCO's initialization and the
+reference of the rollout-deviation cost. SCO then starts near a trajectory the policy
+can already follow, and the supervision it returns stays close to what the policy does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from tamprl.data import keys
+from tamprl.domains.pickplace2d import features
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.domain import parse_action
+from tamprl.domains.pickplace2d.env import ACTION_SCALE, PickPlace2DEnv
+from tamprl.domains.pickplace2d.execute import RETREAT_DONE_TOL, TRANSFER_DONE_TOL
+from tamprl.domains.pickplace2d.predicates import STANDOFF
+
+class PolicyWarmStart:
+    """``warm(world, action)`` -> the robot path of a π_lo rollout for ``action`` from
+    ``world`` ((K, 3), heading unwrapped from the world's), or None when it goes
+    nowhere; the solver resamples it to the schema's horizon. ``policy`` is a
+    HierarchicalPolicy; only its attention module and π_lo run (the action is given)."""
+
+    def __init__(self, policy, n_objects: int, max_steps: int = 80):
+        self.attention = policy.module[1]
+        self.motion = policy.motion_policy
+        self.n_objects = n_objects
+        self.max_steps = max_steps
+        self.env = PickPlace2DEnv(n_objects)  # its simulator and observation encoding
+        self.last_rollout_steps = 0
+
+    def _done(self, name: str, obj: int, target: np.ndarray | None, grip: float, pose: np.ndarray) -> bool:
+        """The action's postcondition as the executor judges it (execute.py)."""
+        objs = self.env.sim.state()["obj_pos"]
+        if name == "moveto-and-grasp":
+            return grip > 0  # π_lo closes the gripper once it stands at the grasp pose
+        if name == "transfer":
+            return float(np.hypot(*(objs[obj] - target))) < TRANSFER_DONE_TOL
+        grasp = pose[:2] + geo.GRASP_OFFSET * np.array([np.cos(pose[2]), np.sin(pose[2])])
+        return float(np.hypot(*(grasp - objs[obj]))) > STANDOFF - RETREAT_DONE_TOL
+
+    @torch.no_grad()
+    def rollout(self, world, action: str) -> np.ndarray:
+        """(K, 3) robot poses of π_lo executing ``action`` from ``world`` in MuJoCo."""
+        name, args = parse_action(action)
+        obj = int(args[0][3:])
+        target = geo.TARGETS[int(args[1][4:])] if name == "transfer" else None
+        sim = self.env.sim
+        sim.reset(world.robot, world.obj_pos, gripper_closed=world.held is not None)
+        task, params = features.label(action)
+        task_t, params_t = torch.tensor(task), torch.tensor(params)
+        poses = [np.asarray(world.robot, dtype=np.float64).copy()]
+        for k in range(self.max_steps):
+            td = TensorDict({
+                keys.OBSERVATION: torch.from_numpy(self.env.observation_vector()),
+                keys.LIDAR: torch.from_numpy(sim.lidar().astype(np.float32)),
+                keys.TASK: task_t, keys.TASK_PARAMS: params_t,
+            }, batch_size=[])
+            a = self.motion(self.attention(td))[keys.ACTION].numpy().astype(np.float64)
+            if name == "moveto-and-grasp" and a[3] > 0:
+                break  # arrived: the trajectory ends where the gripper closes
+            sim.step(np.clip(a, -1.0, 1.0) * ACTION_SCALE)
+            pose = sim.state()["robot_pose"].copy()
+            poses.append(pose)
+            if name != "moveto-and-grasp" and self._done(name, obj, target, a[3], pose):
+                break
+        self.last_rollout_steps = len(poses) - 1
+        return np.array(poses)
+
+    def __call__(self, world, action: str) -> np.ndarray | None:
+        poses = self.rollout(world, action)
+        if len(poses) < 2:
+            return None
+        poses[:, 2] = world.robot[2] + np.unwrap(poses[:, 2]) - poses[0, 2]
+        poses[0] = world.robot
+        return poses

@@ -1,0 +1,50 @@
+"""Motion feedback: π_lo rollouts as SCO warm starts (paper 3.3)."""
+
+import numpy as np
+import pytest
+
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.world import sample_problem
+from tamprl.motion.resample import resample
+from tamprl.tamp.feedback import PolicyWarmStart
+from tamprl.tamp.run import make_solver
+from tamprl.train import load_policy
+
+
+def test_resample_spreads_points_along_the_path():
+    path = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [3.0, 0.0, 0.0]])
+    out = resample(path, 4)
+    assert np.allclose(out[:, 0], [0.0, 1.0, 2.0, 3.0]) and np.allclose(out[:, 1:], 0.0)
+    # a path that does not move repeats its point
+    assert np.allclose(resample(np.zeros((3, 3)) + 2.0, 5), 2.0)
+    # heading counts with its weight
+    turn = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 1.0]])
+    mid = resample(turn, 3, np.array([1.0, 1.0, 0.5]))[1]
+    assert np.allclose(mid, [0.25, 0.0, 1.0])
+
+
+@pytest.fixture(scope="module")
+def warm():
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-nofeedback.pt")
+    return PolicyWarmStart(policy, recipe.objects)
+
+
+def test_rollout_of_the_learned_policy_heads_for_the_object(warm):
+    problem = sample_problem(2, 3_000_001)
+    world = problem.world
+    path = warm(world, "(moveto-and-grasp can0)")
+    assert path.shape[1] == 3 and np.allclose(path[0], world.robot)
+    grasp_end = path[-1, :2] + geo.GRASP_OFFSET * np.array([np.cos(path[-1, 2]), np.sin(path[-1, 2])])
+    start_gap = np.linalg.norm(world.grasp_point() - world.obj_pos[0])
+    assert np.linalg.norm(grasp_end - world.obj_pos[0]) < 0.25 * start_gap
+
+
+def test_solver_with_motion_feedback_solves_and_executes(warm):
+    from tamprl.domains.pickplace2d.execute import execute_plan
+
+    solver = make_solver("pickplace2d")
+    solver.warm_start = warm
+    problem = sample_problem(2, 3_000_002)
+    sol = solver.solve(problem, seed=1)
+    assert sol.solved and all(s.warm for s in sol.steps)
+    assert execute_plan(problem, sol.steps).success

@@ -1,0 +1,101 @@
+"""Benchmark motion feedback: SCO cold against SCO warm-started from π_lo (paper 3.3).
+
+For N sampled problems, each action of the cold TAMP solution is refined twice from the
+same start state: from the domain's straight-line initialization (cold), and from a
+rollout of the checkpoint's π_lo in MuJoCo, resampled to the horizon, with the
+rollout-deviation cost (warm). Refinement time is SCO's; the rollout's own time is
+reported beside it. The paper reports 2x (RoboSuite) and 2.6x (RoboDesk).
+
+    python tools/bench_feedback.py --checkpoint assets/checkpoints/pickplace2d-2obj-nofeedback.pt --problems 20 [--json]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--problems", type=int, default=20)
+    ap.add_argument("--objects", type=int, default=None, help="default: the checkpoint's")
+    ap.add_argument("--seed", type=int, default=3_000_000, help="first problem seed")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    warnings.filterwarnings("ignore")
+    torch.set_num_threads(1)
+
+    from tamprl.domains.pickplace2d.world import sample_problem
+    from tamprl.tamp.feedback import PolicyWarmStart
+    from tamprl.tamp.run import make_solver
+    from tamprl.tamp.solver import TAMPStats
+    from tamprl.train import load_policy
+
+    policy, recipe = load_policy(args.checkpoint)
+    n = args.objects or recipe.objects
+    if n != recipe.objects:
+        raise SystemExit(f"{args.checkpoint}: trained for {recipe.objects} objects; π_lo's inputs fix that count")
+    solver = make_solver(recipe.domain)
+    warm = PolicyWarmStart(policy, n)
+    rows = []
+    for seed in tqdm(range(args.seed, args.seed + args.problems), desc="problems", disable=args.json):
+        problem = sample_problem(n, seed)
+        sol = solver.solve(problem, seed=seed)
+        world = solver.domain.initial_world(problem)
+        for step in sol.steps:
+            row = {"schema": step.action.strip("()").split()[0]}
+            s = TAMPStats()
+            t = time.perf_counter()
+            cold, _ = solver.refine(world, step.action, np.random.default_rng(seed), s)
+            row.update(cold_s=time.perf_counter() - t, cold_it=s.sco_iterations, cold_ok=cold is not None)
+            t = time.perf_counter()
+            path = warm(world, step.action)
+            row["rollout_s"] = time.perf_counter() - t
+            s = TAMPStats()
+            t = time.perf_counter()
+            hot, _ = solver.refine(world, step.action, np.random.default_rng(seed), s, reference=path, init=path)
+            row.update(warm_s=time.perf_counter() - t, warm_it=s.sco_iterations, warm_ok=hot is not None)
+            rows.append(row)
+            world = solver.domain.apply(world, step.action, step.traj)
+
+    def summary(rs):
+        med = lambda k: statistics.median(r[k] for r in rs)  # noqa: E731
+        return {
+            "actions": len(rs),
+            "median_cold_ms": 1000 * med("cold_s"), "median_warm_ms": 1000 * med("warm_s"),
+            "speedup": med("cold_s") / max(med("warm_s"), 1e-12),
+            "iterations_without": med("cold_it"), "iterations_with": med("warm_it"),
+            "solved_without": float(np.mean([r["cold_ok"] for r in rs])),
+            "solved_with": float(np.mean([r["warm_ok"] for r in rs])),
+            "median_rollout_ms": 1000 * med("rollout_s"),
+        }
+
+    print(f"# motion feedback, {n} objects, {args.problems} problems (seeds {args.seed}..), checkpoint {args.checkpoint}")
+    print(f"{'schema':<18}{'actions':>8}{'cold ms':>9}{'warm ms':>9}{'speedup':>9}{'it cold':>9}{'it warm':>9}"
+          f"{'ok cold':>9}{'ok warm':>9}{'rollout ms':>12}")
+    groups = {s: [r for r in rows if r["schema"] == s] for s in dict.fromkeys(r["schema"] for r in rows)}
+    groups["all"] = rows
+    for name, rs in groups.items():
+        m = summary(rs)
+        print(f"{name:<18}{m['actions']:>8}{m['median_cold_ms']:>9.1f}{m['median_warm_ms']:>9.1f}{m['speedup']:>8.2f}x"
+              f"{m['iterations_without']:>9.1f}{m['iterations_with']:>9.1f}{m['solved_without']:>9.2f}"
+              f"{m['solved_with']:>9.2f}{m['median_rollout_ms']:>12.1f}")
+    if args.json:
+        print(json.dumps(summary(rows)))
+
+
+if __name__ == "__main__":
+    main()
