@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 import warnings
+from pathlib import Path
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSOLVABLE, EXIT_UNSOLVED, EXIT_EXECUTION_FAILED = 0, 2, 3, 4, 5
 
@@ -97,6 +98,8 @@ def _train_main(argv: list[str]) -> int:
     parser.add_argument("--out", required=True, metavar="RUN_DIR", help="run folder (resumed if it holds a checkpoint)")
     parser.add_argument("overrides", nargs="*", help="key=value overrides, e.g. train.rounds=5")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue RUN_DIR from its checkpoint and buffers (an error if it has none)")
     args = parser.parse_intermixed_args(argv)
     from tamprl.recipes import RecipeError, load_recipe
 
@@ -107,8 +110,11 @@ def _train_main(argv: list[str]) -> int:
         return EXIT_BAD_INPUT
     from torchrl.record.loggers.csv import CSVLogger
 
-    from tamprl.train import Trainer
+    from tamprl.train import CHECKPOINT, Trainer
 
+    if args.resume and not (Path(args.out) / CHECKPOINT).exists():
+        print(f"tamprl train: --resume: {Path(args.out) / CHECKPOINT} does not exist", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         trainer = Trainer(recipe, args.out, progress=not args.quiet)
     except (ValueError, FileNotFoundError) as exc:
@@ -125,7 +131,10 @@ def _train_main(argv: list[str]) -> int:
         logger = [logger, TensorboardLogger(exp_name="tb", log_dir=args.out)]
     except ImportError:
         pass
-    history = trainer.run(logger=_Fanout(logger) if isinstance(logger, list) else logger)
+    from tamprl.runtime import run
+
+    history = run(recipe, args.out, progress=not args.quiet, logger=_Fanout(logger) if isinstance(logger, list) else logger,
+                  trainer=trainer)
     last = history[-1] if history else {}
     print(json.dumps({"run_dir": args.out, "rounds": trainer.round, **{k: last.get(k) for k in ("success_rate", "distance_reduced", "wall_s")}}))
     return EXIT_OK

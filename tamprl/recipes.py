@@ -57,6 +57,26 @@ class PolicyConfig:
 
 
 @dataclass
+class RuntimeConfig:
+    # rounds: collect, then train, in turn (the Collector pipeline); inline: task, motion
+    # and training nodes round-robin in one process; ray: each node a Ray actor
+    kind: str = "rounds"
+    task_nodes: int = 1
+    motion_nodes: int = 1
+    sample_prob: float = 0.1  # a task node samples a fresh problem this often even when Q_task has work
+    train_steps_per_call: int = 50  # gradient steps per training-node step
+    publish_every: int = 200  # gradient steps between weight versions
+    round_min: float = 1.0  # node runtimes: evaluate, checkpoint and log every this many minutes
+    ray_address: str = ""  # join this Ray cluster; empty starts a local Ray instance
+
+
+@dataclass
+class FeedbackConfig:
+    motion: bool = False  # warm-start SCO from π_lo rollouts with the deviation cost (paper 3.3)
+    motion_after: int = 5  # ... once the training node has published this many weight versions
+
+
+@dataclass
 class BufferConfig:
     capacity: int = 500_000
 
@@ -71,6 +91,8 @@ class Recipe:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
+    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
+    feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
     buffers: BufferConfig = field(default_factory=BufferConfig)
 
     def to_dict(self) -> dict:
@@ -145,6 +167,12 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: domain: unknown domain {recipe.domain!r}; known: {', '.join(KNOWN_DOMAINS)}")
     if not 1 <= recipe.objects <= 5:
         raise RecipeError(f"{path}: objects: pickplace2d supports 1 to 5 objects, got {recipe.objects}")
+    if recipe.runtime.kind not in ("rounds", "inline", "ray"):
+        raise RecipeError(f"{path}: runtime.kind must be 'rounds', 'inline' or 'ray', got {recipe.runtime.kind!r}")
+    if recipe.runtime.task_nodes < 1 or recipe.runtime.motion_nodes < 1:
+        raise RecipeError(f"{path}: runtime.task_nodes and runtime.motion_nodes must be at least 1")
+    if recipe.runtime.kind != "rounds" and recipe.policy.kind != "hierarchical":
+        raise RecipeError(f"{path}: runtime.kind {recipe.runtime.kind!r} trains the hierarchical policy only")
     if not 0.0 <= recipe.train.ema_decay < 1.0:
         raise RecipeError(f"{path}: train.ema_decay must be in [0, 1), got {recipe.train.ema_decay}")
     if recipe.collect.workers < 1:

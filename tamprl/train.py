@@ -247,27 +247,33 @@ class Trainer:
         while self.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.time_budget_min:
             stats = self.collect()
             stats.update(self.fit(r.train.steps_per_round))
-            ev = evaluate(self.eval_policy, r.objects, r.eval.episodes, r.eval.seed, run_log=self.run_log,
-                          weights_version=self.round + 1)
-            self.round += 1
-            self.elapsed = time.perf_counter() - start
-            evd = {("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}
-            row = {"round": self.round, "wall_s": round(self.elapsed, 1), **stats, **evd,
-                   "task_buffer": len(self.task_buffer), "motion_buffer": len(self.motion_buffer)}
-            self.history.append(row)
-            self.run_log.log_metrics(self.round, {k: v for k, v in row.items() if isinstance(v, (int, float))})
-            if logger is not None:
-                for k, v in row.items():
-                    if isinstance(v, (int, float)) and k != "round":
-                        logger.log_scalar(k, v, step=self.round)
-            if self.verbose:
-                tqdm.write(
-                    f"round {self.round}/{r.train.rounds}  {self.elapsed / 60:.1f} min  episodes {self.episodes_collected}  "
-                    f"buffer {len(self.motion_buffer)}  task loss {row.get('loss_task', float('nan')):.3f}  "
-                    f"motion loss {row['loss_motion']:.4f}  eval success {ev.success_rate:.0%}"
-                )
-            self.save()
-            self.plot()
+            self.end_round(stats, start, logger)
+
+    def end_round(self, stats: dict, start: float, logger=None) -> dict:
+        """Evaluate, log, checkpoint and plot: the end of a round in every runtime."""
+        r = self.recipe
+        ev = evaluate(self.eval_policy, r.objects, r.eval.episodes, r.eval.seed, run_log=self.run_log,
+                      weights_version=self.round + 1)
+        self.round += 1
+        self.elapsed = time.perf_counter() - start
+        evd = {("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}
+        row = {"round": self.round, "wall_s": round(self.elapsed, 1), **stats, **evd,
+               "task_buffer": len(self.task_buffer), "motion_buffer": len(self.motion_buffer)}
+        self.history.append(row)
+        self.run_log.log_metrics(self.round, {k: v for k, v in row.items() if isinstance(v, (int, float))})
+        if logger is not None:
+            for k, v in row.items():
+                if isinstance(v, (int, float)) and k != "round":
+                    logger.log_scalar(k, v, step=self.round)
+        if self.verbose:
+            tqdm.write(
+                f"round {self.round}/{r.train.rounds}  {self.elapsed / 60:.1f} min  episodes {self.episodes_collected}  "
+                f"buffer {len(self.motion_buffer)}  task loss {row.get('loss_task', float('nan')):.3f}  "
+                f"motion loss {row.get('loss_motion', float('nan')):.4f}  eval success {ev.success_rate:.0%}"
+            )
+        self.save()
+        self.plot()
+        return row
 
     def close(self) -> None:
         """Stops the collector's worker processes."""

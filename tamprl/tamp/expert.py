@@ -64,8 +64,14 @@ class ExpertPolicy(TensorDictModuleBase):
         self.out_keys = [keys.ACTION, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.EXPERT_OK, keys.PLAN_ID,
                          keys.EXPERT_ACTION, keys.EXPERT_PLANS, keys.EXPERT_FAILURES]
         self._envs: dict[int, _EnvState] = {}
+        self._presets: dict[int, list] = {}
         self._next_plan_id = 0
         self.plans = self.failures = 0
+
+    def follow(self, steps: list, env_index: int = 0) -> None:
+        """Execute these refined steps in env ``env_index``'s next episode instead of
+        planning (it still replans if the execution leaves them behind)."""
+        self._presets[env_index] = list(steps)
 
     def _plan(self, state: _EnvState, obs: np.ndarray, goal: np.ndarray, seed: int, step: int) -> None:
         world = decode_world(obs, self.n_objects)
@@ -91,7 +97,12 @@ class ExpertPolicy(TensorDictModuleBase):
         state = self._envs.get(i)
         if state is None or step == 0:
             state = self._envs[i] = _EnvState()
-            self._plan(state, obs, goal, seed, step)
+            if i in self._presets:  # a plan refined elsewhere (a motion node): follow it
+                state.steps, state.ok = self._presets.pop(i), True
+                state.plan_id = self._next_plan_id
+                self._next_plan_id += 1
+            else:
+                self._plan(state, obs, goal, seed, step)
         pose = np.array([obs[0], obs[1], np.arctan2(obs[3], obs[2])])
         obj_pos = obs[5 : 5 + 2 * self.n_objects].reshape(self.n_objects, 2)
         for _ in range(2):  # follow the current plan; if it has nothing left, plan once more

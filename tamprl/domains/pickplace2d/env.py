@@ -119,6 +119,11 @@ class PickPlace2DEnv(EnvBase):
         self.reset_to(sample_problem(self.n_objects, seed))
         return self._observe(reward=None)
 
+    def reset_problem(self, problem: PickPlaceProblem) -> TensorDictBase:
+        """Start an episode from a given problem; the first observation, for ``rollout``."""
+        self.reset_to(problem)
+        return self._observe(reward=None)
+
     def reset_to(self, problem: PickPlaceProblem) -> None:
         """Start an episode from a given problem (evaluation, tests)."""
         self.problem = problem

@@ -1,0 +1,30 @@
+"""Training node: trains π_hi and π_lo continuously from the datasets and publishes
+versioned weights (the evaluated moving average) for the motion nodes."""
+
+from __future__ import annotations
+
+
+class TrainingNode:
+    def __init__(self, trainer, weights, steps_per_call: int = 50, publish_every: int = 200):
+        """``trainer``: a :class:`tamprl.train.Trainer` whose buffers the motion nodes fill."""
+        self.trainer = trainer
+        self.weights = weights
+        self.steps_per_call = steps_per_call
+        self.publish_every = publish_every
+        self.steps = 0
+        self._since_publish = 0
+        self.last_losses: dict = {}
+
+    def step(self) -> dict:
+        t = self.trainer
+        need = t.recipe.train.batch_size
+        if self.steps_per_call <= 0 or len(t.motion_buffer) < need or len(t.task_buffer) < need:
+            return {"waiting": 1}
+        self.last_losses = t.fit(self.steps_per_call)
+        self.steps += self.steps_per_call
+        self._since_publish += self.steps_per_call
+        out = {"trained": self.steps_per_call, **self.last_losses}
+        if self._since_publish >= self.publish_every:
+            self._since_publish = 0
+            out["published"] = self.weights.publish(t.eval_policy.state_dict())
+        return out

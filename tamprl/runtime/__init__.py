@@ -1,0 +1,20 @@
+"""Where the nodes run: one process round-robin (inline) or Ray actors (ray)."""
+
+from tamprl.runtime.inline import run_inline
+
+__all__ = ["run_inline", "run"]
+
+
+def run(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None, trainer=None) -> list[dict]:
+    """Train with the recipe's runtime (resuming ``run_dir``); returns the per-round history."""
+    from tamprl.train import Trainer
+
+    trainer = trainer or Trainer(recipe, run_dir, progress=progress, verbose=verbose)
+    kind = recipe.runtime.kind
+    if kind == "rounds":
+        return trainer.run(logger=logger)
+    if kind == "inline":
+        return run_inline(recipe, run_dir, progress=progress, verbose=verbose, logger=logger, trainer=trainer)
+    from tamprl.runtime.ray_runtime import run_ray
+
+    return run_ray(recipe, run_dir, progress=progress, verbose=verbose, logger=logger, trainer=trainer)

@@ -1,0 +1,66 @@
+"""``runtime: inline``: every node in this process, stepped round-robin."""
+
+from __future__ import annotations
+
+import time
+
+from tqdm import tqdm
+
+from tamprl.nodes import MotionNode, PriorityQueue, TaskNode, TrainingNode, WeightStore
+
+
+def build_nodes(recipe, trainer, q_task, q_motion, weights):
+    """The recipe's task, motion and training nodes around shared ports."""
+    rt, seed = recipe.runtime, recipe.seed * 100_003 + trainer.round
+    task = [TaskNode(recipe.domain, recipe.objects, q_task, q_motion, seed=seed * 101 + i, sample_prob=rt.sample_prob,
+                     run_log=trainer.run_log, name=f"task-{i}") for i in range(rt.task_nodes)]
+    motion = [MotionNode(recipe, q_task, q_motion, trainer.task_buffer, trainer.motion_buffer, seed=seed * 103 + i,
+                         weights=weights, feedback=recipe.feedback.motion, feedback_after=recipe.feedback.motion_after,
+                         run_log=trainer.run_log, name=f"motion-{i}") for i in range(rt.motion_nodes)]
+    training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every)
+    return task, motion, training
+
+
+def node_stats(task, motion, training, q_task, q_motion) -> dict:
+    m = [n.stats for n in motion]
+    actions = sum(s["actions"] for s in m)
+    return {
+        "task_plans": sum(n.stats["plans"] for n in task),
+        "refined_plans": sum(s["refined_plans"] for s in m),
+        "refine_failures": sum(s["failed"] for s in m),
+        "transitions": sum(s["transitions"] for s in m),
+        "sco_iterations_per_action": sum(s["sco_iterations"] for s in m) / max(1, actions),
+        "warm_actions": sum(s["warm_actions"] for s in m),
+        "q_task": q_task.size(), "q_motion": q_motion.size(),
+        "train_steps": training.steps, "weights_version": training.weights.latest_version(),
+        **training.last_losses,
+    }
+
+
+def run_inline(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None, trainer=None) -> list[dict]:
+    from tamprl.train import Trainer
+
+    trainer = trainer or Trainer(recipe, run_dir, progress=False, verbose=verbose)
+    trainer.progress = False  # the training node's short fits would each draw a bar
+    q_task, q_motion, weights = PriorityQueue(), PriorityQueue(), WeightStore()
+    task, motion, training = build_nodes(recipe, trainer, q_task, q_motion, weights)
+    r = recipe
+    start = time.perf_counter() - trainer.elapsed
+    next_round = time.perf_counter() + 60.0 * r.runtime.round_min
+    bar = tqdm(desc="inline nodes", unit="plan", disable=not progress)
+    while trainer.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.time_budget_min:
+        for node in task:
+            if q_motion.size() < 2 * len(motion):  # keep Q_motion fed, not flooded
+                node.step()
+        for node in motion:
+            if node.step().get("refined"):
+                bar.update(1)
+        training.step()
+        if time.perf_counter() >= next_round:
+            stats = node_stats(task, motion, training, q_task, q_motion)
+            bar.set_postfix(q_task=stats["q_task"], q_motion=stats["q_motion"], v=stats["weights_version"])
+            trainer.episodes_collected = stats["refined_plans"]
+            trainer.end_round(stats, start, logger)
+            next_round = time.perf_counter() + 60.0 * r.runtime.round_min
+    bar.close()
+    return trainer.history

@@ -1,0 +1,146 @@
+"""Task, motion and training nodes; the inline and Ray runtimes (real FF, SCO, MuJoCo, Ray)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from tamprl.data import buffers as B
+from tamprl.nodes import MotionNode, PriorityQueue, TaskNode, TaskRequest, WeightStore
+from tamprl.recipes import Recipe, load_recipe
+
+
+def test_priority_queue_order_and_bound():
+    q = PriorityQueue(maxsize=3)
+    assert q.pop() is None
+    assert q.push(1, "b") and q.push(0, "a") and q.push(1, "c")
+    assert not q.push(0, "dropped") and q.size() == 3
+    assert [q.pop(), q.pop(), q.pop()] == ["a", "b", "c"]
+
+
+def test_task_and_motion_nodes_fill_the_datasets():
+    recipe = Recipe(objects=2)
+    q_task, q_motion = PriorityQueue(), PriorityQueue()
+    task_rb, motion_rb = B.make_buffer(20_000), B.make_buffer(20_000)
+    task = TaskNode("pickplace2d", 2, q_task, q_motion, seed=0, sample_prob=0.0)
+    motion = MotionNode(recipe, q_task, q_motion, task_rb, motion_rb, seed=0)
+    assert motion.step() == {"idle": 1}
+    assert task.step() == {"planned": 1} and q_motion.size() == 1
+    out = motion.step()
+    assert out["refined"] == 1 and out["transitions"] > 50
+    assert len(task_rb) == len(motion_rb) == out["transitions"]
+    assert set(task_rb[: len(task_rb)]["task"].unique().tolist()) == {0, 1, 2}
+
+
+def test_refinement_failure_goes_back_to_the_task_queue_with_fluents():
+    """can0 inside a ring of four objects: its grasp cannot be refined; the request
+    returns to Q_task with (obstructs ...) fluents, and the next plan moves a ring
+    object first; that plan refines and executes."""
+    import numpy as np
+
+    from tamprl.domains.pickplace2d.world import PickPlaceProblem, World
+
+    c = np.array([0.0, -3.0])
+    ring = [c + np.array([np.cos(a), np.sin(a)]) for a in np.pi / 4 + np.arange(4) * np.pi / 2]
+    world = World(np.array([0.0, -8.0, np.pi / 2]), np.array([c] + ring))
+    problem = PickPlaceProblem(world, {"can0": "targ3"}, 0)
+    q_task, q_motion = PriorityQueue(), PriorityQueue()
+    task = TaskNode("pickplace2d", 5, q_task, q_motion, seed=0, sample_prob=0.0)
+    motion = MotionNode(Recipe(objects=5), q_task, q_motion, B.make_buffer(10_000), B.make_buffer(10_000), seed=0)
+    q_task.push(0, TaskRequest(problem, world.copy()))
+    task.step()
+    assert q_motion.size() == 1 and motion.step() == {"failed": 1}
+    back = q_task.pop()
+    assert back.replans == 1 and any(f.startswith("(obstructs ") for f in back.extra)
+    q_task.push(0, back)
+    for _ in range(6):  # plan, refine; more fluents may be learned on the way
+        task.step()
+        out = motion.step()
+        if out.get("refined"):
+            break
+        q_task.push(0, q_task.pop())
+    assert out.get("refined") == 1 and out["transitions"] > 0
+
+
+def test_motion_feedback_uses_the_published_weights():
+    from tamprl.train import load_policy
+
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-nofeedback.pt")
+    weights = WeightStore()
+    q_task, q_motion = PriorityQueue(), PriorityQueue()
+    motion = MotionNode(recipe, q_task, q_motion, B.make_buffer(5000), B.make_buffer(5000), seed=1, weights=weights,
+                        feedback=True, feedback_after=1)
+    TaskNode("pickplace2d", 2, q_task, q_motion, seed=1, sample_prob=0.0).step()
+    msg = q_motion.pop()
+    q_motion.push(0, msg)
+    assert motion._warm_start() is None  # nothing published yet: cold
+    weights.publish(policy.state_dict())
+    out = motion.step()
+    assert out.get("refined") == 1 and motion.stats["warm_actions"] == motion.stats["actions"] == len(msg.plan)
+
+
+def _train(recipe, run, *extra, timeout=400):
+    args = [sys.executable, "-m", "tamprl.cli", "train", recipe, "--out", str(run), "--quiet", *extra]
+    return subprocess.run(args, capture_output=True, text=True, timeout=timeout)
+
+
+def test_inline_runtime_trains_and_resumes(tmp_path):
+    run = tmp_path / "run"
+    over = ["train.rounds=1", "runtime.round_min=0.2", "eval.episodes=2"]
+    out = _train("recipes/smoke-inline.yaml", run, *over)
+    assert out.returncode == 0, out.stderr
+    hist = json.loads((run / "history.json").read_text())
+    assert hist[0]["refined_plans"] > 0 and hist[0]["motion_buffer"] == hist[0]["transitions"]
+    assert hist[0]["weights_version"] >= 1
+    out = _train("recipes/smoke-inline.yaml", run, "--resume", "train.rounds=2", "runtime.round_min=0.2",
+                 "eval.episodes=2")
+    assert out.returncode == 0, out.stderr
+    hist = json.loads((run / "history.json").read_text())
+    assert len(hist) == 2 and hist[1]["motion_buffer"] > hist[0]["motion_buffer"]
+    out = _train("recipes/smoke-inline.yaml", tmp_path / "none", "--resume")
+    assert out.returncode == 2 and "does not exist" in out.stderr
+
+
+def test_ray_runtime_survives_a_killed_motion_node(tmp_path):
+    pytest.importorskip("ray")
+    run = tmp_path / "run"
+    args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke-ray.yaml", "--out", str(run), "--quiet",
+            "train.rounds=2", "runtime.round_min=0.3", "eval.episodes=2", "runtime.motion_nodes=2"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    killed = False
+    deadline = time.time() + 240
+    seen = None
+    while time.time() < deadline and proc.poll() is None and not killed:
+        time.sleep(1.0)
+        ps = subprocess.run(["pgrep", "-f", "ray::MotionActor"], capture_output=True, text=True).stdout.split()
+        if not ps:
+            continue
+        seen = seen or time.time()
+        if time.time() - seen < 8.0:  # let the actors work a little first
+            continue
+        try:
+            os.kill(int(ps[0]), signal.SIGKILL)
+            killed = True
+        except ProcessLookupError:
+            pass
+    out, err = proc.communicate(timeout=400)
+    assert killed, "no motion actor process found"
+    assert proc.returncode == 0, err[-2000:]
+    hist = json.loads((run / "history.json").read_text())
+    assert len(hist) == 2 and hist[-1]["refined_plans"] > 0 and hist[-1]["motion_nodes"] == 2
+    assert hist[-1]["restarts"] >= 1
+    assert len(B.load_buffer(run / "buffers" / "motion", 50_000)) == hist[-1]["transitions"]
+
+
+def test_recipe_runtime_errors(tmp_path):
+    from tamprl.recipes import RecipeError
+
+    bad = tmp_path / "r.yaml"
+    bad.write_text("runtime:\n  kind: spark\n")
+    with pytest.raises(RecipeError, match="runtime.kind"):
+        load_recipe(bad)
