@@ -66,6 +66,7 @@ class RuntimeConfig:
     sample_prob: float = 0.1  # a task node samples a fresh problem this often even when Q_task has work
     train_steps_per_call: int = 50  # gradient steps per training-node step
     publish_every: int = 200  # gradient steps between weight versions
+    train_steps_per_plan: float = 0.0  # cap on gradient steps per delivered plan (0: no cap)
     round_min: float = 1.0  # node runtimes: evaluate, checkpoint and log every this many minutes
     ray_address: str = ""  # join this Ray cluster; empty starts a local Ray instance
 

@@ -17,7 +17,7 @@ def build_nodes(recipe, trainer, q_task, q_motion, weights):
     motion = [MotionNode(recipe, q_task, q_motion, trainer.task_buffer, trainer.motion_buffer, seed=seed * 103 + i,
                          weights=weights, feedback=recipe.feedback.motion, feedback_after=recipe.feedback.motion_after,
                          run_log=trainer.run_log, name=f"motion-{i}") for i in range(rt.motion_nodes)]
-    training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every)
+    training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every, rt.train_steps_per_plan)
     return task, motion, training
 
 
@@ -55,6 +55,7 @@ def run_inline(recipe, run_dir, progress: bool = True, verbose: bool = True, log
         for node in motion:
             if node.step().get("refined"):
                 bar.update(1)
+        training.plans_seen = sum(n.stats["refined_plans"] for n in motion)
         training.step()
         if time.perf_counter() >= next_round:
             stats = node_stats(task, motion, training, q_task, q_motion)

@@ -100,6 +100,7 @@ class MotionActor:
         return os.getpid()
 
 
+CONSOLE_EVERY_S = 5.0
 TASK_CPUS = 0.25  # FF takes milliseconds; a task node mostly waits for Q_motion to drain
 MOTION_CPUS = 1.0
 
@@ -142,7 +143,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     motions = [motion_cls.remote(recipe, q_task, q_motion, seed * 103 + i, f"motion-{i}")
                for i in range(rt.motion_nodes)]
     weights = WeightStore()
-    training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every)
+    training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every, rt.train_steps_per_plan)
     counts = {"task_plans": 0, "refined_plans": 0, "refine_failures": 0, "transitions": 0, "restarts": 0}
     pending = {}  # ObjectRef -> (kind, index)
 
@@ -158,6 +159,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     start = time.perf_counter() - trainer.elapsed
     next_round = time.perf_counter() + 60.0 * rt.round_min
     bar = tqdm(desc="ray nodes", unit="plan", disable=not progress)
+    next_console = 0.0
     try:
         while trainer.round < recipe.train.rounds and (time.perf_counter() - start) / 60.0 < recipe.train.time_budget_min:
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.05)
@@ -183,7 +185,17 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                     if result.get("idle"):
                         time.sleep(0.01)
                 submit(kind, i)
-            training.step()
+            training.plans_seen = counts["refined_plans"]
+            if training.step().get("waiting") and not ready:
+                time.sleep(0.01)
+            if time.perf_counter() >= next_console:  # the live console line
+                minutes = max((time.perf_counter() - start) / 60.0, 1e-9)
+                last = trainer.history[-1] if trainer.history else {}
+                bar.set_postfix(plans_min=f"{counts['refined_plans'] / minutes:.0f}",
+                                q_task=ray.get(q_task.size.remote()), q_motion=ray.get(q_motion.size.remote()),
+                                buffer=len(trainer.motion_buffer), loss=f"{training.last_losses.get('loss_task', float('nan')):.3f}",
+                                v=weights.version, success=f"{last.get('success_rate', float('nan')):.0%}")
+                next_console = time.perf_counter() + CONSOLE_EVERY_S
             if recipe.feedback.motion and weights.version != sent_version:
                 _, state = weights.get()
                 ref = ray.put(state)
@@ -196,7 +208,6 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                          "motion_nodes": len(motions), "task_nodes": len(tasks), **training.last_losses}
                 minutes = (time.perf_counter() - start) / 60.0
                 stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
-                bar.set_postfix(q_task=stats["q_task"], q_motion=stats["q_motion"], v=weights.version)
                 trainer.episodes_collected = counts["refined_plans"]
                 trainer.end_round(stats, start, logger)
                 next_round = time.perf_counter() + 60.0 * rt.round_min
