@@ -211,9 +211,9 @@ def test_train_cli_overrides_and_bad_recipe(tmp_path):
     assert out.returncode == 2 and "bad.yaml: unknown key trian" in out.stderr
 
 
-@pytest.mark.parametrize("objects", [1, 2])
-def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects):
-    policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-{objects}obj-nofeedback.pt")
+@pytest.mark.parametrize("objects,name", [(1, "1obj-nofeedback"), (2, "2obj-nofeedback"), (2, "2obj-motionfeedback")])
+def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects, name):
+    policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-{name}.pt")
     assert recipe.objects == objects and recipe.policy.kind == "hierarchical"
     res = evaluate(policy, objects, 10, seed=2_000_000)  # seeded: the same 10 held-out problems every run
     assert res.success_rate >= 0.8 and res.distance_reduced > 75

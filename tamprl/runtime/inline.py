@@ -30,6 +30,7 @@ def node_stats(task, motion, training, q_task, q_motion) -> dict:
         "refine_failures": sum(s["failed"] for s in m),
         "transitions": sum(s["transitions"] for s in m),
         "sco_iterations_per_action": sum(s["sco_iterations"] for s in m) / max(1, actions),
+        "refine_s_per_action": sum(s["refine_s"] for s in m) / max(1, actions),
         "warm_actions": sum(s["warm_actions"] for s in m),
         "q_task": q_task.size(), "q_motion": q_motion.size(),
         "train_steps": training.steps, "weights_version": training.weights.latest_version(),

@@ -61,10 +61,21 @@ class _Outbox:
         return torch.cat(rows) if rows else None
 
 
+def _run_log(run_dir):
+    """The run's event log, when this actor sees the run directory (always on one
+    machine; on a cluster only where the path is shared)."""
+    from pathlib import Path
+
+    from tamprl.data.run_log import RunLog
+
+    return RunLog(run_dir) if run_dir is not None and Path(run_dir).exists() else None
+
+
 class TaskActor:
-    def __init__(self, recipe, q_task, q_motion, seed: int, name: str):
+    def __init__(self, recipe, q_task, q_motion, seed: int, name: str, run_dir=None):
         self.node = TaskNode(recipe.domain, recipe.objects, RemoteQueue(q_task), RemoteQueue(q_motion), seed,
-                             recipe.runtime.sample_prob, name=name, max_pending=2 * recipe.runtime.motion_nodes)
+                             recipe.runtime.sample_prob, run_log=_run_log(run_dir), name=name,
+                             max_pending=2 * recipe.runtime.motion_nodes)
 
     def step(self) -> dict:
         out = self.node.step()
@@ -77,19 +88,20 @@ class TaskActor:
 
 
 class MotionActor:
-    def __init__(self, recipe, q_task, q_motion, seed: int, name: str):
+    def __init__(self, recipe, q_task, q_motion, seed: int, name: str, run_dir=None):
         self.task_rows, self.motion_rows = _Outbox(), _Outbox()
         self.weights = WeightStore()
         self.node = MotionNode(recipe, RemoteQueue(q_task), RemoteQueue(q_motion), self.task_rows, self.motion_rows,
                                seed, weights=self.weights, feedback=recipe.feedback.motion,
-                               feedback_after=recipe.feedback.motion_after, name=name)
+                               feedback_after=recipe.feedback.motion_after, run_log=_run_log(run_dir), name=name)
 
     def set_weights(self, version: int, state) -> None:
         self.weights._state, self.weights.version = state, version
 
     def step(self):
         out = self.node.step()
-        return out, self.task_rows.take(), self.motion_rows.take()
+        stats = {k: self.node.stats[k] for k in ("actions", "warm_actions", "sco_iterations", "refine_s")}
+        return {**out, "node_stats": stats}, self.task_rows.take(), self.motion_rows.take()
 
     def stats(self) -> dict:
         return dict(self.node.stats)
@@ -139,9 +151,12 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     seed = recipe.seed * 100_003 + trainer.round
     task_cls = ray.remote(num_cpus=TASK_CPUS, **restart)(TaskActor)
     motion_cls = ray.remote(num_cpus=MOTION_CPUS, **restart)(MotionActor)
-    tasks = [task_cls.remote(recipe, q_task, q_motion, seed * 101 + i, f"task-{i}") for i in range(rt.task_nodes)]
-    motions = [motion_cls.remote(recipe, q_task, q_motion, seed * 103 + i, f"motion-{i}")
+    run_dir = str(trainer.run_dir)
+    tasks = [task_cls.remote(recipe, q_task, q_motion, seed * 101 + i, f"task-{i}", run_dir)
+             for i in range(rt.task_nodes)]
+    motions = [motion_cls.remote(recipe, q_task, q_motion, seed * 103 + i, f"motion-{i}", run_dir)
                for i in range(rt.motion_nodes)]
+    node_stats = [dict(actions=0, warm_actions=0, sco_iterations=0, refine_s=0.0) for _ in motions]
     weights = WeightStore()
     training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every, rt.train_steps_per_plan)
     counts = {"task_plans": 0, "refined_plans": 0, "refine_failures": 0, "transitions": 0, "restarts": 0}
@@ -181,6 +196,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                         counts["transitions"] += len(task_rows)
                     counts["refined_plans"] += result.get("refined", 0)
                     counts["refine_failures"] += result.get("failed", 0)
+                    node_stats[i] = result["node_stats"]  # running totals (reset if the actor restarted)
                     bar.update(result.get("refined", 0))
                     if result.get("idle"):
                         time.sleep(0.01)
@@ -206,6 +222,10 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 stats = {**counts, "q_task": ray.get(q_task.size.remote()), "q_motion": ray.get(q_motion.size.remote()),
                          "train_steps": training.steps, "weights_version": weights.version,
                          "motion_nodes": len(motions), "task_nodes": len(tasks), **training.last_losses}
+                actions = sum(n["actions"] for n in node_stats)
+                stats["warm_actions"] = sum(n["warm_actions"] for n in node_stats)
+                stats["sco_iterations_per_action"] = sum(n["sco_iterations"] for n in node_stats) / max(1, actions)
+                stats["refine_s_per_action"] = sum(n["refine_s"] for n in node_stats) / max(1, actions)
                 minutes = (time.perf_counter() - start) / 60.0
                 stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
                 trainer.episodes_collected = counts["refined_plans"]
