@@ -106,22 +106,31 @@ def test_inline_runtime_trains_and_resumes(tmp_path):
     assert out.returncode == 2 and "does not exist" in out.stderr
 
 
+def _age_s(pid: str) -> float:
+    out = subprocess.run(["ps", "-o", "etimes=", "-p", pid], capture_output=True, text=True).stdout.strip()
+    return float(out) if out else float("inf")
+
+
 def test_ray_runtime_survives_a_killed_motion_node(tmp_path):
     pytest.importorskip("ray")
     run = tmp_path / "run"
     args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke-ray.yaml", "--out", str(run), "--quiet",
-            "train.rounds=2", "runtime.round_min=0.3", "eval.episodes=2", "runtime.motion_nodes=2"]
+            "train.rounds=3", "runtime.round_min=0.3", "eval.episodes=2", "runtime.motion_nodes=2"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     killed = False
+    t_start = time.time()
     deadline = time.time() + 240
     seen = None
     while time.time() < deadline and proc.poll() is None and not killed:
         time.sleep(1.0)
-        ps = subprocess.run(["pgrep", "-f", "ray::MotionActor"], capture_output=True, text=True).stdout.split()
+        # only this run's actors: started after the test did (another Ray may be winding down)
+        age_limit = time.time() - t_start
+        ps = [pid for pid in subprocess.run(["pgrep", "-f", "ray::MotionActor"], capture_output=True,
+                                            text=True).stdout.split() if _age_s(pid) < age_limit]
         if not ps:
             continue
         seen = seen or time.time()
-        if time.time() - seen < 8.0:  # let the actors work a little first
+        if time.time() - seen < 3.0:  # let the actors work a little first
             continue
         try:
             os.kill(int(ps[0]), signal.SIGKILL)
@@ -132,7 +141,7 @@ def test_ray_runtime_survives_a_killed_motion_node(tmp_path):
     assert killed, "no motion actor process found"
     assert proc.returncode == 0, err[-2000:]
     hist = json.loads((run / "history.json").read_text())
-    assert len(hist) == 2 and hist[-1]["refined_plans"] > 0 and hist[-1]["motion_nodes"] == 2
+    assert len(hist) == 3 and hist[-1]["refined_plans"] > 0 and hist[-1]["motion_nodes"] == 2
     assert hist[-1]["restarts"] >= 1
     assert len(B.load_buffer(run / "buffers" / "motion", 50_000)) == hist[-1]["transitions"]
 
