@@ -63,7 +63,6 @@ def test_refinement_failure_goes_back_to_the_task_queue_with_fluents():
         out = motion.step()
         if out.get("refined"):
             break
-        q_task.push(0, q_task.pop())
     assert out.get("refined") == 1 and out["transitions"] > 0
 
 

@@ -13,6 +13,10 @@ class WeightStore:
         self.version += 1
         return self.version
 
+    def set(self, version: int, state) -> None:
+        """Take a version published elsewhere (a Ray actor's copy of the driver's store)."""
+        self.version, self._state = version, state
+
     def latest_version(self) -> int:
         return self.version
 

@@ -83,9 +83,6 @@ class TaskActor:
             time.sleep(0.05)
         return out
 
-    def stats(self) -> dict:
-        return dict(self.node.stats)
-
 
 class MotionActor:
     def __init__(self, recipe, q_task, q_motion, seed: int, name: str, run_dir=None):
@@ -96,20 +93,12 @@ class MotionActor:
                                feedback_after=recipe.feedback.motion_after, run_log=_run_log(run_dir), name=name)
 
     def set_weights(self, version: int, state) -> None:
-        self.weights._state, self.weights.version = state, version
+        self.weights.set(version, state)
 
     def step(self):
         out = self.node.step()
         stats = {k: self.node.stats[k] for k in ("actions", "warm_actions", "sco_iterations", "refine_s")}
         return {**out, "node_stats": stats}, self.task_rows.take(), self.motion_rows.take()
-
-    def stats(self) -> dict:
-        return dict(self.node.stats)
-
-    def pid(self) -> int:
-        import os
-
-        return os.getpid()
 
 
 CONSOLE_EVERY_S = 5.0

@@ -17,8 +17,7 @@ from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.domain import parse_action
 from tamprl.domains.pickplace2d.env import ACTION_SCALE, PickPlace2DEnv
-from tamprl.domains.pickplace2d.execute import RETREAT_DONE_TOL, TRANSFER_DONE_TOL
-from tamprl.domains.pickplace2d.predicates import STANDOFF
+from tamprl.domains.pickplace2d.execute import postcondition_holds
 
 class PolicyWarmStart:
     """``warm(world, action)`` -> the robot path of a π_lo rollout for ``action`` from
@@ -33,16 +32,6 @@ class PolicyWarmStart:
         self.max_steps = max_steps
         self.env = PickPlace2DEnv(n_objects)  # its simulator and observation encoding
         self.last_rollout_steps = 0
-
-    def _done(self, name: str, obj: int, target: np.ndarray | None, grip: float, pose: np.ndarray) -> bool:
-        """The action's postcondition as the executor judges it (execute.py)."""
-        objs = self.env.sim.state()["obj_pos"]
-        if name == "moveto-and-grasp":
-            return grip > 0  # π_lo closes the gripper once it stands at the grasp pose
-        if name == "transfer":
-            return float(np.hypot(*(objs[obj] - target))) < TRANSFER_DONE_TOL
-        grasp = pose[:2] + geo.GRASP_OFFSET * np.array([np.cos(pose[2]), np.sin(pose[2])])
-        return float(np.hypot(*(grasp - objs[obj]))) > STANDOFF - RETREAT_DONE_TOL
 
     @torch.no_grad()
     def rollout(self, world, action: str) -> np.ndarray:
@@ -67,7 +56,7 @@ class PolicyWarmStart:
             sim.step(np.clip(a, -1.0, 1.0) * ACTION_SCALE)
             pose = sim.state()["robot_pose"].copy()
             poses.append(pose)
-            if name != "moveto-and-grasp" and self._done(name, obj, target, a[3], pose):
+            if postcondition_holds(name, obj, target, pose, sim.state()["obj_pos"]):
                 break
         self.last_rollout_steps = len(poses) - 1
         return np.array(poses)

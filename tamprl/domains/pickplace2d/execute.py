@@ -31,6 +31,20 @@ TRANSFER_DONE_TOL = 0.1
 RETREAT_DONE_TOL = 0.15
 
 
+def postcondition_holds(name: str, obj: int, target: np.ndarray | None, pose: np.ndarray,
+                        obj_pos: np.ndarray) -> bool:
+    """Whether a transfer (object ``obj`` over ``target``) or a place-and-retreat (the
+    gripper backed off from ``obj``) is done, read off the state. The executor, the
+    expert and the policy rollouts of motion feedback all judge actions by this."""
+    o = np.asarray(obj_pos)[obj]
+    if name == "transfer":
+        return float(np.hypot(*(o - target))) < TRANSFER_DONE_TOL
+    if name == "place-and-retreat":
+        grasp = pose[:2] + GRASP_OFFSET * np.array([np.cos(pose[2]), np.sin(pose[2])])
+        return float(np.hypot(*(grasp - o))) > STANDOFF - RETREAT_DONE_TOL
+    return False
+
+
 class ActionProgram:
     """Controls for one refined action, one control step at a time.
 
@@ -88,13 +102,7 @@ class ActionProgram:
     def _postcondition(self, pose: np.ndarray, obj_pos: np.ndarray | None) -> bool:
         """Checked while tracking: transfer, the object over its target; place-and-retreat
         (after the gripper opened), the gripper backed off from the object."""
-        if obj_pos is None or self._name == "moveto-and-grasp":
-            return False
-        obj = np.asarray(obj_pos)[self._obj]
-        if self._name == "transfer":
-            return float(np.hypot(*(obj - self._target))) < TRANSFER_DONE_TOL
-        grasp = pose[:2] + GRASP_OFFSET * np.array([np.cos(pose[2]), np.sin(pose[2])])
-        return float(np.hypot(*(grasp - obj))) > STANDOFF - RETREAT_DONE_TOL
+        return obj_pos is not None and postcondition_holds(self._name, self._obj, self._target, pose, obj_pos)
 
     def command(self, pose: np.ndarray, obj_pos: np.ndarray | None = None) -> np.ndarray | None:
         """The next control, or None when the action is finished. ``obj_pos`` (n, 2)
