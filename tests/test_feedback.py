@@ -48,3 +48,26 @@ def test_solver_with_motion_feedback_solves_and_executes(warm):
     sol = solver.solve(problem, seed=1)
     assert sol.solved and all(s.warm for s in sol.steps)
     assert execute_plan(problem, sol.steps).success
+
+
+def test_warm_init_ends_on_the_goal_and_sco_keeps_a_feasible_rollout(warm):
+    """The bent rollout meets the action's end constraints; SCO, its objective the
+    deviation from that rollout, then solves in one convexification and moves nothing
+    the constraints do not ask for (Dragan-style adaptation, paper 3.3)."""
+    solver = make_solver("pickplace2d")
+    problem = sample_problem(2, 3_000_003)
+    world = solver.domain.initial_world(problem)
+    cold = solver.solve(problem, seed=0)
+    assert cold.solved
+    for step in cold.steps:
+        path = warm(world, step.action)
+        prob = solver.domain.motion_problem(world, step.action)
+        init = solver._warm_init(world, step.action, path, len(prob.init))
+        assert init.shape == prob.init.shape and np.allclose(init[0], world.robot)
+        lin = solver.sco._linearize(prob.blocks, init, prob.max_step)
+        assert lin.eq.val.size == 0 or np.abs(lin.eq.val).max() < 1e-6, step.action
+        prob.init, prob.reference = init, init.copy()
+        res = solver.sco.solve(prob)
+        assert res.success and res.iterations <= 2, (step.action, res.iterations)
+        assert np.abs(res.traj - init).max() < 0.05, step.action
+        world = solver.domain.apply(world, step.action, res.traj)

@@ -4,7 +4,10 @@ For N sampled problems, each action of the cold TAMP solution is refined twice f
 same start state: from the domain's straight-line initialization (cold), and from a
 rollout of the checkpoint's π_lo in MuJoCo, resampled to the horizon, with the
 rollout-deviation cost (warm). Refinement time is SCO's; the rollout's own time is
-reported beside it. The paper reports 2x (RoboSuite) and 2.6x (RoboDesk).
+reported beside it. The table gives per-action medians by schema and the median over
+problems of a problem's whole refinement (the sum over its actions); ``speedup`` in
+the JSON is the latter, ``speedup_per_action`` the former. The paper reports 2x
+(RoboSuite) and 2.6x (RoboDesk).
 
     python tools/bench_feedback.py --checkpoint assets/checkpoints/pickplace2d-2obj-nofeedback.pt --problems 20 [--json]
 """
@@ -56,7 +59,7 @@ def main() -> None:
         sol = solver.solve(problem, seed=seed)
         world = solver.domain.initial_world(problem)
         for step in sol.steps:
-            row = {"schema": step.action.strip("()").split()[0]}
+            row = {"schema": step.action.strip("()").split()[0], "problem": seed}
             s = TAMPStats()
             t = time.perf_counter()
             cold, _ = solver.refine(world, step.action, np.random.default_rng(seed), s)
@@ -83,6 +86,13 @@ def main() -> None:
             "median_rollout_ms": 1000 * med("rollout_s"),
         }
 
+    per_problem = {}
+    for r in rows:
+        p = per_problem.setdefault(r["problem"], {"cold_s": 0.0, "warm_s": 0.0, "rollout_s": 0.0})
+        for k in p:
+            p[k] += r[k]
+    problems = list(per_problem.values())
+
     print(f"# motion feedback, {n} objects, {args.problems} problems (seeds {args.seed}..), checkpoint {args.checkpoint}")
     print(f"{'schema':<18}{'actions':>8}{'cold ms':>9}{'warm ms':>9}{'speedup':>9}{'it cold':>9}{'it warm':>9}"
           f"{'ok cold':>9}{'ok warm':>9}{'rollout ms':>12}")
@@ -93,8 +103,18 @@ def main() -> None:
         print(f"{name:<18}{m['actions']:>8}{m['median_cold_ms']:>9.1f}{m['median_warm_ms']:>9.1f}{m['speedup']:>8.2f}x"
               f"{m['iterations_without']:>9.1f}{m['iterations_with']:>9.1f}{m['solved_without']:>9.2f}"
               f"{m['solved_with']:>9.2f}{m['median_rollout_ms']:>12.1f}")
+    pmed = lambda k: statistics.median(p[k] for p in problems)  # noqa: E731
+    print(f"{'per problem':<18}{len(problems):>8}{1000 * pmed('cold_s'):>9.1f}{1000 * pmed('warm_s'):>9.1f}"
+          f"{pmed('cold_s') / max(pmed('warm_s'), 1e-12):>8.2f}x{'':>36}{1000 * pmed('rollout_s'):>12.1f}")
     if args.json:
-        print(json.dumps(summary(rows)))
+        out = summary(rows)
+        out["speedup_per_action"] = out.pop("speedup")
+        # The headline: a problem's refinement (all its actions), median over problems.
+        out["speedup"] = pmed("cold_s") / max(pmed("warm_s"), 1e-12)
+        out["median_problem_cold_ms"] = 1000 * pmed("cold_s")
+        out["median_problem_warm_ms"] = 1000 * pmed("warm_s")
+        out["median_problem_rollout_ms"] = 1000 * pmed("rollout_s")
+        print(json.dumps(out))
 
 
 if __name__ == "__main__":

@@ -38,3 +38,10 @@ class SCOConfig:
     smooth_weights: tuple[float, ...] = (1.0, 1.0, 0.5)
     # Weight of the rollout-deviation term (paper 3.3) when a reference is given.
     deviation_weight: float = 1.0
+    # Scale of the smoothness term when a reference is given. The deviation cost is
+    # Dragan et al.'s (2015) adaptation of a demonstration in the velocity metric, which
+    # the paper's 3.3 builds on: alone, it leaves a feasible rollout as it is and moves
+    # only what the constraints need; a little smoothness keeps rollout jitter out of
+    # the supervision. At 1.0 (the plain sum) SCO spends its iterations pulling every
+    # rollout halfway to a straight line.
+    smooth_weight_with_reference: float = 0.1

@@ -220,26 +220,26 @@ class SCOSolver:
             self._ops[key] = (L0, (L0.T @ L0).tocsc())
         L, LtL = self._ops[key]
         ref_term = None
-        w_dev = 0.0
+        w_dev, w_smooth = 0.0, 1.0
         if problem.reference is not None:
-            w_dev = cfg.deviation_weight
+            w_dev, w_smooth = cfg.deviation_weight, cfg.smooth_weight_with_reference
             ref_term = L @ np.asarray(problem.reference, dtype=np.float64).ravel()
 
         def cost(flat):
             r = L @ flat
-            c = float(r @ r)
+            c = w_smooth * float(r @ r)
             if ref_term is not None:
                 e = r - ref_term
                 c += w_dev * float(e @ e)
             return c
 
         def grad(flat):
-            g = 2.0 * (LtL @ flat)
+            g = 2.0 * w_smooth * (LtL @ flat)
             if ref_term is not None:
                 g += 2.0 * w_dev * (L.T @ (L @ flat - ref_term))
             return g
 
-        hess_coo = ((2.0 * (1.0 + w_dev)) * LtL).tocoo()
+        hess_coo = ((2.0 * (w_smooth + w_dev)) * LtL).tocoo()
         fixed = np.zeros(n, bool) if problem.fixed is None else np.asarray(problem.fixed, bool).ravel()
         lower = np.full(n, -np.inf) if problem.lower is None else np.asarray(problem.lower, float).ravel()
         upper = np.full(n, np.inf) if problem.upper is None else np.asarray(problem.upper, float).ravel()

@@ -77,6 +77,15 @@ class TAMPSolver:
         self.warm_start = warm_start
         self.path_weights = getattr(domain, "path_weights", None)
 
+    def _warm_init(self, world, action: str, path: np.ndarray, T: int) -> np.ndarray:
+        """A rollout as SCO's (T, d) initialization: the domain's ``warm_init`` when it has
+        one (ending on the action's goal), else the path resampled by arc length."""
+        if hasattr(self.domain, "warm_init"):
+            return self.domain.warm_init(world, action, path, T)
+        out = resample(path, T, self.path_weights)
+        out[0] = world.robot
+        return out
+
     def refine(self, world, action: str, rng: np.random.Generator, stats: TAMPStats, reference=None, init=None):
         """Refine one action from ``world``; returns (RefinedAction | None, violations)."""
         start = time.perf_counter()
@@ -85,9 +94,11 @@ class TAMPSolver:
         for attempt in range(self.config.attempts):
             problem = self.domain.motion_problem(world, action, rng, attempt)
             if attempt == 0 and init is not None:
-                problem.init = resample(init, len(problem.init), self.path_weights)
-                problem.init[0] = world.robot
-            problem.reference = None if reference is None else resample(reference, len(problem.init), self.path_weights)
+                problem.init = self._warm_init(world, action, init, len(problem.init))
+            if reference is not None:
+                # The deviation cost compares against the same bent rollout SCO starts from.
+                same = reference is init and attempt == 0
+                problem.reference = problem.init.copy() if same else self._warm_init(world, action, reference, len(problem.init))
             result = self.sco.solve(problem)
             stats.refinements += 1
             iterations += result.iterations

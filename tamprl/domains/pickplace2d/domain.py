@@ -18,6 +18,7 @@ from tamprl.domains.pickplace2d.predicates import OBSTRUCTION_PREDICATES, STANDO
 from tamprl.domains.pickplace2d.schemas import SCHEMAS
 from tamprl.domains.pickplace2d.symbolic import domain_pddl, problem_pddl, target_names
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, heading
+from tamprl.motion.resample import resample
 from tamprl.motion.sco import TrajectoryProblem
 from tamprl.task.grounded import GroundTask
 from tamprl.task.grounding import ground
@@ -52,6 +53,14 @@ def _wrap_near(theta: float, ref: float) -> float:
 
 def _lerp(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
     return a[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (b - a)[None, :]
+
+
+def _bend(path: np.ndarray, end: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``path`` with its last point moved to ``end``, the offset growing with arc length
+    from zero at the start (so the start stays put and the shape is kept)."""
+    s = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(path, axis=0)) @ weights)])
+    frac = s / s[-1] if s[-1] > 1e-9 else np.linspace(0.0, 1.0, len(path))
+    return path + frac[:, None] * (end - path[-1])[None, :]
 
 
 class PickPlace2DDomain:
@@ -128,6 +137,41 @@ class PickPlace2DDomain:
             max_step=MAX_PLAN_STEP,
             name=action,
         )
+
+    def warm_init(self, world: World, action: str, rollout: np.ndarray, T: int) -> np.ndarray:
+        """SCO's (T, 3) initialization from a policy rollout (motion feedback).
+
+        The rollout is resampled by arc length and bent (the offset growing along the
+        path) so that it ends on the nearest pose meeting the action's end constraints;
+        a grasp keeps the cold initialization's straight final approach. A rollout that
+        stops short of the grasp or overshoots the target would otherwise cost SCO
+        iterations under a small trust region just to close the gap."""
+        name, args = parse_action(action)
+        q0 = world.robot
+        near = rollout[-1]
+        if name == "moveto-and-grasp":
+            p = world.obj_pos[world.index(args[0])]
+            theta = _wrap_near(np.arctan2(*(p - near[:2])[::-1]), near[2])
+            h = heading(theta)
+            pre = np.r_[p - (geo.GRASP_OFFSET + STANDOFF) * h, theta]
+            end = np.r_[p - geo.GRASP_OFFSET * h, theta]
+            # The rollout up to where it passes the pre-grasp pose; the approach is rebuilt.
+            cut = int(np.argmin(np.linalg.norm(rollout[:, :2] - pre[:2], axis=1)))
+            head = rollout[: cut + 1] if cut > 0 else np.vstack([q0, pre])
+            body = _bend(resample(head, T - 3, self.path_weights), pre, self.path_weights)
+            init = np.vstack([body, _lerp(pre, end, 4)[1:]])
+        elif name == "transfer":
+            t = geo.TARGETS[target_names().index(args[1])]
+            end = np.r_[t - geo.GRASP_OFFSET * heading(near[2]), near[2]]
+            init = _bend(resample(rollout, T, self.path_weights), end, self.path_weights)
+        elif name == "place-and-retreat":
+            end = np.r_[q0[:2] - STANDOFF * heading(q0[2]), q0[2]]
+            init = _bend(resample(rollout, T, self.path_weights), end, self.path_weights)
+            init[:, 2] = q0[2]  # the schema holds the heading while backing off
+        else:
+            raise ValueError(f"pickplace2d has no action schema {name!r}; known: {sorted(self.schemas)}")
+        init[0] = q0
+        return init
 
     @staticmethod
     def _path(q0: np.ndarray, q1: np.ndarray, n: int, rng) -> np.ndarray:
