@@ -1,5 +1,5 @@
 # The node architecture (paper 3.1) in one process: task, motion and training nodes
-# stepped round-robin, with motion feedback after two weight versions. About 2 minutes.
+# stepped round-robin, with motion and task feedback after two weight versions. About 2 minutes.
 domain: pickplace2d
 objects: 1
 seed: 0
@@ -21,5 +21,7 @@ runtime:
 feedback:
   motion: true
   motion_after: 2
+  task: true  # an exploration node under the execution monitor (appendix A)
+  task_after: 2
 buffers:
   capacity: 50000

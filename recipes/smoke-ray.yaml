@@ -1,5 +1,6 @@
-# The node architecture (paper 3.1) on Ray: task and motion nodes as actors (a local Ray
-# instance starts), training in the driver, motion feedback after two weight versions. About 2 minutes.
+# The node architecture (paper 3.1) on Ray: task, motion, exploration and training nodes
+# as actors (a local Ray instance starts), motion and task feedback after two weight
+# versions. About 2 minutes.
 domain: pickplace2d
 objects: 1
 seed: 0
@@ -21,5 +22,7 @@ runtime:
 feedback:
   motion: true
   motion_after: 2
+  task: true  # an exploration node under the execution monitor (appendix A)
+  task_after: 2
 buffers:
   capacity: 50000

@@ -116,7 +116,12 @@ def _train_main(argv: list[str]) -> int:
         print(f"tamprl train: --resume: {Path(args.out) / CHECKPOINT} does not exist", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        trainer = Trainer(recipe, args.out, progress=not args.quiet)
+        if recipe.train.algorithm == "ppo":
+            from tamprl.baselines.ppo import PPOTrainer
+
+            trainer = PPOTrainer(recipe, args.out, progress=not args.quiet)
+        else:
+            trainer = Trainer(recipe, args.out, progress=not args.quiet)
     except (ValueError, FileNotFoundError) as exc:
         print(f"tamprl train: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -19,6 +19,7 @@ class RecipeError(ValueError):
 class EnvConfig:
     pixels: bool = False  # add an RGB frame of the top camera to every observation (OSMesa offscreen)
     pixel_size: int = 80
+    reward: str = "progress"  # or "shaped": the RL baselines' dense reward (see PickPlace2DEnv)
 
 
 @dataclass
@@ -30,6 +31,7 @@ class CollectConfig:
 
 @dataclass
 class TrainConfig:
+    algorithm: str = "imitation"  # or "ppo" (the RL baseline, with policy.kind: gaussian)
     rounds: int = 10
     steps_per_round: int = 200
     batch_size: int = 256
@@ -41,6 +43,10 @@ class TrainConfig:
     # Evaluate and ship an exponential moving average of the weights (0 disables): the
     # last iterate of imitation training swings from round to round, the average less.
     ema_decay: float = 0.999
+    # Shares of a batch from the base problems, the exploration problems and the negative
+    # examples (task feedback; paper appendix B: 48/48/4). A share whose buffer is still
+    # empty goes to the others; π_lo's batches use the first two, renormalized.
+    mix: list[float] = field(default_factory=lambda: [0.48, 0.48, 0.04])
 
 
 @dataclass
@@ -75,6 +81,42 @@ class RuntimeConfig:
 class FeedbackConfig:
     motion: bool = False  # warm-start SCO from π_lo rollouts with the deviation cost (paper 3.3)
     motion_after: int = 5  # ... once the training node has published this many weight versions
+    task: bool = False  # exploration nodes: execution monitor, negative examples, Q_task requests (appendix A)
+    task_after: int = 5  # ... once this many weight versions are published
+
+
+@dataclass
+class ExplorationConfig:
+    """The exploration node (paper appendix A, algorithm 3)."""
+
+    nodes: int = 1
+    # Alternatives to a rejected action are drawn from softmax(logits / temperature);
+    # each rejection multiplies the temperature by eta (the paper's lambda <- eta lambda),
+    # so with eta > 1 the search widens as candidates fail.
+    temperature: float = 1.0
+    eta: float = 1.5
+    max_candidates: int = 10  # draws per state before the episode is abandoned
+    requests_per_episode: int = 2  # Q_task requests one rollout may make (keeps base problems in the mix)
+    max_queue: int = 8  # requests are only pushed while Q_task holds fewer (negatives are always kept)
+    stuck_steps: int = 40  # a rollout whose action holds its postcondition this long without a switch ends
+    # Monitored rollouts per refined plan, at most (0: no limit): on a small machine the
+    # exploration nodes would otherwise take the cores the motion nodes plan on.
+    episodes_per_plan: float = 1.0
+
+
+@dataclass
+class PPOConfig:
+    """TorchRL's ClipPPOLoss with GAE (train.algorithm: ppo); stable-baselines-like defaults."""
+
+    frames_per_round: int = 8192  # env steps collected per round (collect.workers envs)
+    epochs: int = 10  # passes over each round's frames
+    minibatch: int = 256
+    lr: float = 3e-4
+    gamma: float = 0.99
+    lmbda: float = 0.95
+    clip_epsilon: float = 0.2
+    entropy_coeff: float = 1e-3
+    max_grad_norm: float = 0.5
 
 
 @dataclass
@@ -94,6 +136,8 @@ class Recipe:
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
     feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
     buffers: BufferConfig = field(default_factory=BufferConfig)
 
     def to_dict(self) -> dict:
@@ -151,6 +195,35 @@ def _override(data: dict, dotted: str, path: str) -> None:
     node[parts[-1]] = yaml.safe_load(val)
 
 
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _with_parents(data: dict, path: Path, seen: tuple) -> dict:
+    """``extends: other.yaml`` (relative to this file): that recipe, with this one's
+    keys merged over it section by section. Variants of an experiment then state only
+    what differs (``feedback.task: true``), not a copy of everything."""
+    if not isinstance(data, dict) or "extends" not in data:
+        return data
+    data = dict(data)
+    parent = data.pop("extends")
+    if not isinstance(parent, str):
+        raise RecipeError(f"{path}: extends must be a recipe file name, got {parent!r}")
+    ppath = (path.parent / parent).resolve()
+    if ppath in seen:
+        raise RecipeError(f"{path}: extends {parent!r} makes a cycle")
+    if not ppath.exists():
+        raise RecipeError(f"{path}: extends {parent!r}: {ppath} not found")
+    try:
+        base = yaml.safe_load(ppath.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise RecipeError(f"{ppath}: not valid YAML: {exc}") from None
+    return _merge(_with_parents(base, ppath, seen + (ppath,)), data)
+
+
 def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     path = Path(path)
     if not path.exists():
@@ -159,6 +232,7 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:
         raise RecipeError(f"{path}: not valid YAML: {exc}") from None
+    data = _with_parents(data, path, seen=(path.resolve(),))
     for o in overrides:
         _override(data, o, str(path))
     recipe = _build(Recipe, data, "", str(path))
@@ -180,6 +254,25 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: collect.workers must be at least 1, got {recipe.collect.workers}")
     if not 16 <= recipe.env.pixel_size <= 640:
         raise RecipeError(f"{path}: env.pixel_size must be between 16 and 640, got {recipe.env.pixel_size}")
-    if recipe.policy.kind not in ("hierarchical", "flat"):
-        raise RecipeError(f"{path}: policy.kind must be 'hierarchical' or 'flat', got {recipe.policy.kind!r}")
+    mix = recipe.train.mix
+    if len(mix) != 3 or any(m < 0 for m in mix) or mix[0] <= 0:
+        raise RecipeError(f"{path}: train.mix must be three shares [base, exploration, negatives] >= 0 "
+                          f"with base > 0, got {mix}")
+    if recipe.feedback.task and recipe.runtime.kind == "rounds":
+        raise RecipeError(f"{path}: feedback.task needs the node runtime (runtime.kind: inline or ray), "
+                          f"got runtime.kind {recipe.runtime.kind!r}")
+    ex = recipe.exploration
+    if ex.nodes < 1 or ex.temperature <= 0 or ex.eta <= 0 or ex.max_candidates < 1:
+        raise RecipeError(f"{path}: exploration: nodes and max_candidates must be >= 1, temperature and eta > 0; "
+                          f"got nodes={ex.nodes}, temperature={ex.temperature}, eta={ex.eta}, "
+                          f"max_candidates={ex.max_candidates}")
+    if recipe.policy.kind not in ("hierarchical", "flat", "gaussian"):
+        raise RecipeError(f"{path}: policy.kind must be 'hierarchical', 'flat' or 'gaussian', got {recipe.policy.kind!r}")
+    if recipe.train.algorithm not in ("imitation", "ppo"):
+        raise RecipeError(f"{path}: train.algorithm must be 'imitation' or 'ppo', got {recipe.train.algorithm!r}")
+    if (recipe.train.algorithm == "ppo") != (recipe.policy.kind == "gaussian"):
+        raise RecipeError(f"{path}: train.algorithm 'ppo' goes with policy.kind 'gaussian' (and only it); "
+                          f"got {recipe.train.algorithm!r} with {recipe.policy.kind!r}")
+    if recipe.env.reward not in ("progress", "shaped"):
+        raise RecipeError(f"{path}: env.reward must be 'progress' or 'shaped', got {recipe.env.reward!r}")
     return recipe

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,11 +33,18 @@ from tamprl.policies.motion_policy import AttentionModule
 from tamprl.recipes import Recipe
 
 CHECKPOINT = "checkpoint.pt"
+# Mixed batches (train.mix) draw a share from each buffer; TorchRL warns at every sample
+# whose size differs from the buffer's default.
+warnings.filterwarnings("ignore", message="Got conflicting batch_sizes")
 
 
 def build_policy(recipe: Recipe):
     """The recipe's policy: HierarchicalPolicy (π_lo ∘ π_hi) or FlatPolicy."""
     n = recipe.objects
+    if recipe.policy.kind == "gaussian":
+        from tamprl.policies.gaussian import gaussian_actor
+
+        return gaussian_actor(obs_dim(n) + geo.LIDAR_BEAMS + goal_dim(n), 4, tuple(recipe.policy.motion_hidden))
     if recipe.policy.kind == "flat":
         return FlatPolicy(obs_dim(n), geo.LIDAR_BEAMS, goal_dim(n), 4, tuple(recipe.policy.task_hidden))
     task = TaskPolicy(
@@ -110,6 +118,17 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
     return EvalResult(succ / episodes, float(np.mean(reduced)), float(np.mean(lengths)) if lengths else float("nan"), episodes)
 
 
+def read_checkpoint(recipe: Recipe, run_dir: str | Path) -> dict | None:
+    """The run's checkpoint (None for a fresh run), checked against the recipe."""
+    ck = Path(run_dir) / CHECKPOINT
+    if not ck.exists():
+        return None
+    state = torch.load(ck, weights_only=False)
+    if state.get("recipe", {}).get("objects") != recipe.objects:
+        raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {recipe.objects}")
+    return state
+
+
 class Trainer:
     def __init__(self, recipe: Recipe, run_dir: str | Path, progress: bool = True, verbose: bool = True):
         self.recipe = recipe
@@ -137,8 +156,7 @@ class Trainer:
         d = recipe.train.ema_decay
         self.ema = AveragedModel(self.policy, multi_avg_fn=_ema_with_warmup(d)) if d > 0 else None
         cap = recipe.buffers.capacity
-        self.task_buffer = B.make_buffer(cap, recipe.train.batch_size)
-        self.motion_buffer = B.make_buffer(cap, recipe.train.batch_size)
+        self.buffers = {name: B.make_buffer(cap, recipe.train.batch_size) for name in B.BUFFER_NAMES}
         self.round = 0
         self.elapsed = 0.0  # wall-clock seconds over all sessions of this run
         self.history: list[dict] = []
@@ -148,18 +166,24 @@ class Trainer:
         self._maybe_resume()
 
     @property
+    def task_buffer(self):
+        """D_task from the base problem distribution (and its replans)."""
+        return self.buffers["task"]
+
+    @property
+    def motion_buffer(self):
+        return self.buffers["motion"]
+
+    @property
     def eval_policy(self):
         """The policy that is evaluated and shipped: the weight average when there is one."""
         return self.ema.module if self.ema is not None else self.policy
 
     # -- state on disk --
     def _maybe_resume(self) -> None:
-        ck = self.run_dir / CHECKPOINT
-        if not ck.exists():
+        state = read_checkpoint(self.recipe, self.run_dir)
+        if state is None:
             return
-        state = torch.load(ck, weights_only=False)
-        if state.get("recipe", {}).get("objects") != self.recipe.objects:
-            raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {self.recipe.objects}")
         self.policy.load_state_dict(state.get("train_policy", state["policy"]))
         if self.ema is not None and "ema" in state:
             self.ema.load_state_dict(state["ema"])
@@ -169,13 +193,16 @@ class Trainer:
         self.round, self.elapsed, self.history = state["round"], state["elapsed"], state["history"]
         self.episodes_collected = state.get("episodes_collected", 0)
         cap, bs = self.recipe.buffers.capacity, self.recipe.train.batch_size
-        self.task_buffer = B.load_buffer(self.run_dir / "buffers" / "task", cap, bs)
-        self.motion_buffer = B.load_buffer(self.run_dir / "buffers" / "motion", cap, bs)
+        for name in B.BUFFER_NAMES:
+            path = self.run_dir / "buffers" / name
+            if B.saved(path):  # a buffer is saved once it has rows
+                self.buffers[name] = B.load_buffer(path, cap, bs)
 
     def save(self) -> None:
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        B.save_buffer(self.task_buffer, self.run_dir / "buffers" / "task")
-        B.save_buffer(self.motion_buffer, self.run_dir / "buffers" / "motion")
+        for name, buf in self.buffers.items():
+            if len(buf):  # TorchRL cannot save a storage that never saw a row
+                B.save_buffer(buf, self.run_dir / "buffers" / name)
         state = {
             "recipe": self.recipe.to_dict(),
             "policy": self.eval_policy.state_dict(),  # what load_policy / tamprl eval use
@@ -213,13 +240,13 @@ class Trainer:
         losses = {"loss_task": [], "loss_motion": [], "accuracy_task": []}
         for _ in tqdm(range(steps), desc=f"round {self.round + 1}: training", leave=False, disable=not self.progress):
             if self.task_loss is not None:
-                out = self.task_loss(self.task_buffer.sample())
+                out = self.task_loss(self._task_batch())
                 self.task_opt.zero_grad()
                 out["loss_task"].backward()
                 self.task_opt.step()
                 losses["loss_task"].append(float(out["loss_task"].detach()))
                 losses["accuracy_task"].append(float(out["accuracy_task"]))
-                out = self.motion_loss(self.motion_buffer.sample())
+                out = self.motion_loss(self._motion_batch())
                 loss = out["loss_motion"]
             else:
                 batch = self.motion_buffer.sample()
@@ -233,6 +260,33 @@ class Trainer:
             losses["loss_motion"].append(float(loss))
         self.policy.eval()
         return {k: float(np.mean(v)) for k, v in losses.items() if v}
+
+    def _mixed(self, parts: list[tuple[str, float]], keys_: tuple[str, ...]):
+        """One batch drawn from several buffers by their shares (``train.mix``); shares
+        of empty buffers go to the rest. A single source is sampled as is."""
+        live = [(self.buffers[n], w) for n, w in parts if w > 0 and len(self.buffers[n])]
+        if len(live) == 1:
+            return live[0][0].sample()
+        bs = self.recipe.train.batch_size
+        total = sum(w for _, w in live)
+        counts = [int(round(bs * w / total)) for _, w in live]
+        counts[0] += bs - sum(counts)
+        tds = []
+        for (buf, _), k in zip(live, counts):
+            if k > 0:
+                td = buf.sample(batch_size=k).select(*keys_, "negative", strict=False)
+                if "negative" not in td.keys():
+                    td.set("negative", torch.zeros(k, dtype=torch.bool))
+                tds.append(td)
+        return torch.cat(tds)
+
+    def _task_batch(self):
+        m = self.recipe.train.mix
+        return self._mixed([("task", m[0]), ("explore_task", m[1]), ("neg", m[2])], B.TASK_KEYS)
+
+    def _motion_batch(self):
+        m = self.recipe.train.mix
+        return self._mixed([("motion", m[0]), ("explore_motion", m[1])], B.MOTION_KEYS)
 
     def run(self, logger=None) -> list[dict]:
         start = time.perf_counter() - self.elapsed
@@ -249,16 +303,18 @@ class Trainer:
             stats.update(self.fit(r.train.steps_per_round))
             self.end_round(stats, start, logger)
 
-    def end_round(self, stats: dict, start: float, logger=None) -> dict:
-        """Evaluate, log, checkpoint and plot: the end of a round in every runtime."""
+    def end_round(self, stats: dict, start: float | None = None, logger=None, elapsed: float | None = None) -> dict:
+        """Evaluate, log, checkpoint and plot: the end of a round in every runtime.
+        ``elapsed`` (run seconds so far) replaces ``start`` where the clock is another
+        process's (the Ray training actor)."""
         r = self.recipe
         ev = evaluate(self.eval_policy, r.objects, r.eval.episodes, r.eval.seed, run_log=self.run_log,
                       weights_version=self.round + 1)
         self.round += 1
-        self.elapsed = time.perf_counter() - start
+        self.elapsed = elapsed if elapsed is not None else time.perf_counter() - start
         evd = {("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}
         row = {"round": self.round, "wall_s": round(self.elapsed, 1), **stats, **evd,
-               "task_buffer": len(self.task_buffer), "motion_buffer": len(self.motion_buffer)}
+               **{f"{name}_buffer": len(buf) for name, buf in self.buffers.items()}}
         self.history.append(row)
         self.run_log.log_metrics(self.round, {k: v for k, v in row.items() if isinstance(v, (int, float))})
         if logger is not None:
@@ -282,26 +338,31 @@ class Trainer:
             self._collector = None
 
     def plot(self) -> None:
-        import matplotlib
+        plot_history(self.history, self.recipe, self.run_dir)
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
 
-        if not self.history:
-            return
-        t = [h["wall_s"] / 60 for h in self.history]
-        s = [100 * h["success_rate"] for h in self.history]
-        fig, ax = plt.subplots(figsize=(6, 3.5))
-        ax.plot(t, s, "o-")
-        ax.set_xlabel("wall-clock minutes")
-        ax.set_ylabel(f"held-out success % ({self.recipe.eval.episodes} episodes)")
-        ax.set_ylim(-2, 102)
-        ax.grid(alpha=0.3)
-        ax.set_title(f"{self.recipe.domain}, {self.recipe.objects} object(s), {self.recipe.policy.kind}", fontsize=9)
-        fig.tight_layout()
-        fig.savefig(self.run_dir / "success_vs_time.png", dpi=110)
-        plt.close(fig)
-        (self.run_dir / "history.json").write_text(json.dumps(self.history, indent=1))
+def plot_history(history: list[dict], recipe: Recipe, run_dir: Path) -> None:
+    """``success_vs_time.png`` and ``history.json`` in the run directory."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not history:
+        return
+    t = [h["wall_s"] / 60 for h in history]
+    s = [100 * h["success_rate"] for h in history]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(t, s, "o-")
+    ax.set_xlabel("wall-clock minutes")
+    ax.set_ylabel(f"held-out success % ({recipe.eval.episodes} episodes)")
+    ax.set_ylim(-2, 102)
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{recipe.domain}, {recipe.objects} object(s), {recipe.policy.kind}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(Path(run_dir) / "success_vs_time.png", dpi=110)
+    plt.close(fig)
+    (Path(run_dir) / "history.json").write_text(json.dumps(history, indent=1))
 
 
 SHIPPED_KEYS = ("recipe", "policy", "round", "elapsed", "history", "episodes_collected", "domain")

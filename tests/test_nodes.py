@@ -110,7 +110,10 @@ def _age_s(pid: str) -> float:
     return float(out) if out else float("inf")
 
 
-def test_ray_runtime_survives_a_killed_motion_node(tmp_path):
+@pytest.mark.parametrize("actor", ["MotionActor", "TrainingActor"])
+def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
+    """SIGKILL a motion actor, or the training actor that holds the buffers: the run
+    completes and the saved buffers hold every transition the motion nodes reported."""
     pytest.importorskip("ray")
     run = tmp_path / "run"
     args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke-ray.yaml", "--out", str(run), "--quiet",
@@ -124,7 +127,7 @@ def test_ray_runtime_survives_a_killed_motion_node(tmp_path):
         time.sleep(1.0)
         # only this run's actors: started after the test did (another Ray may be winding down)
         age_limit = time.time() - t_start
-        ps = [pid for pid in subprocess.run(["pgrep", "-f", "ray::MotionActor"], capture_output=True,
+        ps = [pid for pid in subprocess.run(["pgrep", "-f", f"ray::{actor}"], capture_output=True,
                                             text=True).stdout.split() if _age_s(pid) < age_limit]
         if not ps:
             continue
@@ -137,7 +140,7 @@ def test_ray_runtime_survives_a_killed_motion_node(tmp_path):
         except ProcessLookupError:
             pass
     out, err = proc.communicate(timeout=400)
-    assert killed, "no motion actor process found"
+    assert killed, f"no {actor} process found"
     assert proc.returncode == 0, err[-2000:]
     hist = json.loads((run / "history.json").read_text())
     assert len(hist) == 3 and hist[-1]["refined_plans"] > 0 and hist[-1]["motion_nodes"] == 2
@@ -152,3 +155,25 @@ def test_recipe_runtime_errors(tmp_path):
     bad.write_text("runtime:\n  kind: spark\n")
     with pytest.raises(RecipeError, match="runtime.kind"):
         load_recipe(bad)
+    bad.write_text("feedback:\n  task: true\n")  # task feedback needs the node runtime
+    with pytest.raises(RecipeError, match="feedback.task"):
+        load_recipe(bad)
+    bad.write_text("train:\n  mix: [0.5, 0.5]\n")
+    with pytest.raises(RecipeError, match="train.mix"):
+        load_recipe(bad)
+
+
+def test_recipes_extend_a_parent_and_override_section_by_section(tmp_path):
+    from tamprl.recipes import RecipeError
+
+    tamp = load_recipe("recipes/pickplace2d-2obj-tamp.yaml")
+    assert tamp.feedback.motion and tamp.feedback.task and tamp.objects == 2 and tamp.runtime.kind == "ray"
+    assert tamp.runtime.sample_prob == 0.5 and tamp.runtime.train_steps_per_plan == 30  # merged, not replaced
+    assert not load_recipe("recipes/pickplace2d-2obj-nofeedback.yaml").feedback.motion
+    (tmp_path / "a.yaml").write_text("extends: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("extends: a.yaml\n")
+    with pytest.raises(RecipeError, match="cycle"):
+        load_recipe(tmp_path / "a.yaml")
+    (tmp_path / "c.yaml").write_text("extends: nowhere.yaml\n")
+    with pytest.raises(RecipeError, match="nowhere.yaml"):
+        load_recipe(tmp_path / "c.yaml")

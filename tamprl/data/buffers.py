@@ -17,6 +17,9 @@ from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
 
 from tamprl.data import keys
 
+# D_task and D_motion from the base problems; the same from problems the exploration
+# node sent back (task feedback); D_neg, abstract actions the execution monitor rejected.
+BUFFER_NAMES = ("task", "motion", "explore_task", "explore_motion", "neg")
 TASK_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL, keys.TASK, keys.TASK_PARAMS, keys.PLAN_ID)
 MOTION_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.ACTION)
 OPTIONAL_KEYS = (keys.PIXELS,)  # kept in both datasets when the env produces them
@@ -52,6 +55,12 @@ def save_buffer(buffer: TensorDictReplayBuffer, path: str | os.PathLike) -> None
         os.replace(path, old)
     os.replace(tmp, path)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def saved(path: str | os.PathLike) -> bool:
+    """Whether a buffer was saved at ``path`` (or survives as its ``.old`` copy)."""
+    path = Path(path)
+    return (path / "buffer_metadata.json").exists() or (path.with_name(path.name + ".old") / "buffer_metadata.json").exists()
 
 
 def load_buffer(path: str | os.PathLike, capacity: int, batch_size: int = 256) -> TensorDictReplayBuffer:

@@ -19,10 +19,15 @@ from tamprl.data import buffers as B
 from tamprl.data import keys
 
 
-def make_env(n_objects: int, seed: int, pixels: bool = False, pixel_size: int = 80):
+def make_env(n_objects: int, seed: int, pixels: bool = False, pixel_size: int = 80, reward: str = "progress"):
     from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 
-    return PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size)
+    return PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, reward=reward)
+
+
+def env_factory(n_objects: int, seed: int, **kwargs):
+    """A picklable env constructor for collector worker processes."""
+    return partial(make_env, n_objects, seed, **kwargs)
 
 
 def make_expert(domain: str, n_objects: int, action_noise: float, seed: int, run_dir=None, node: str = "expert"):

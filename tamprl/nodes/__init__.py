@@ -6,6 +6,7 @@ store), so the same classes run round-robin in one process (``runtime: inline``)
 as Ray actors (``runtime: ray``).
 """
 
+from tamprl.nodes.exploration_node import ExplorationNode
 from tamprl.nodes.messages import MotionRequest, TaskRequest
 from tamprl.nodes.motion_node import MotionNode
 from tamprl.nodes.queues import PriorityQueue
@@ -13,4 +14,4 @@ from tamprl.nodes.task_node import TaskNode
 from tamprl.nodes.training_node import TrainingNode
 from tamprl.nodes.weights import WeightStore
 
-__all__ = ["MotionNode", "MotionRequest", "PriorityQueue", "TaskNode", "TaskRequest", "TrainingNode", "WeightStore"]
+__all__ = ["ExplorationNode", "MotionNode", "MotionRequest", "PriorityQueue", "TaskNode", "TaskRequest", "TrainingNode", "WeightStore"]

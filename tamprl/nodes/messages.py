@@ -15,6 +15,9 @@ class TaskRequest:
     extra: frozenset = frozenset()
     prefix: list = field(default_factory=list)  # RefinedAction, already refined
     replans: int = 0
+    # "base": from the problem distribution (or its replans); "explore": a state the
+    # exploration node sent back. Their rows go to separate buffers (``train.mix``).
+    origin: str = "base"
 
 
 @dataclass

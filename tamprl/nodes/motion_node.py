@@ -26,7 +26,10 @@ MAX_REPLANS = 8  # a request that failed this often is dropped (the sampler move
 
 class MotionNode:
     def __init__(self, recipe, q_task, q_motion, task_buffer, motion_buffer, seed: int, weights=None,
-                 feedback: bool = False, feedback_after: int = 1, run_log=None, name: str = "motion-0"):
+                 feedback: bool = False, feedback_after: int = 1, run_log=None, name: str = "motion-0",
+                 explore_buffers=None):
+        """``explore_buffers``: (task, motion) buffers for requests from the exploration
+        node (default: the same as the base ones)."""
         from tamprl.domains.pickplace2d.env import PickPlace2DEnv
         from tamprl.tamp.expert import ExpertPolicy
         from tamprl.tamp.run import make_solver
@@ -37,6 +40,7 @@ class MotionNode:
         self.domain = self.solver.domain
         self.q_task, self.q_motion = q_task, q_motion
         self.task_buffer, self.motion_buffer = task_buffer, motion_buffer
+        self.explore_buffers = explore_buffers or (task_buffer, motion_buffer)
         self.rng = np.random.default_rng(seed)
         self.env = PickPlace2DEnv(recipe.objects, seed=seed)
         self.expert = ExpertPolicy(self.solver, recipe.objects, action_noise=recipe.collect.action_noise, seed=seed,
@@ -48,7 +52,7 @@ class MotionNode:
         self._warm = None
         self._version = 0
         self.stats = {"refined_plans": 0, "failed": 0, "transitions": 0, "idle": 0, "refine_s": 0.0,
-                      "sco_iterations": 0, "actions": 0, "warm_actions": 0}
+                      "sco_iterations": 0, "actions": 0, "warm_actions": 0, "explore_transitions": 0}
 
     # -- motion feedback --
     def _warm_start(self):
@@ -93,7 +97,7 @@ class MotionNode:
                     done.pop()
                 if new and req.replans < MAX_REPLANS:
                     self.q_task.push(-(req.replans + 1), TaskRequest(req.problem, world, extra | new, done,
-                                                                     req.replans + 1))
+                                                                     req.replans + 1, req.origin))
                 self._account(stats)
                 return {"failed": 1}
             stack.append((world, extra))
@@ -107,13 +111,13 @@ class MotionNode:
             world = self.domain.apply(world, action, step.traj)
         self._account(stats)
         self.stats["refined_plans"] += 1
-        return {"refined": 1, "transitions": self._execute(req.problem, done)}
+        return {"refined": 1, "transitions": self._execute(req.problem, done, req.origin), "origin": req.origin}
 
     def _account(self, stats: TAMPStats) -> None:
         self.stats["refine_s"] += stats.refine_s
         self.stats["sco_iterations"] += stats.sco_iterations
 
-    def _execute(self, problem, steps) -> int:
+    def _execute(self, problem, steps, origin: str = "base") -> int:
         """Run the refined plan in the env with the expert; push the labelled rows."""
         env = self.env
         self.expert.follow(steps)
@@ -124,7 +128,8 @@ class MotionNode:
                                break_when_any_done=True)
         task_td, motion_td = B.supervision(roll)
         if len(task_td):
-            self.task_buffer.extend(task_td)
-            self.motion_buffer.extend(motion_td)
-        self.stats["transitions"] += len(task_td)
+            task_buf, motion_buf = self.explore_buffers if origin == "explore" else (self.task_buffer, self.motion_buffer)
+            task_buf.extend(task_td)
+            motion_buf.extend(motion_td)
+        self.stats["explore_transitions" if origin == "explore" else "transitions"] += len(task_td)
         return len(task_td)

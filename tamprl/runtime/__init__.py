@@ -9,6 +9,11 @@ def run(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=Non
     """Train with the recipe's runtime (resuming ``run_dir``); returns the per-round history."""
     from tamprl.train import Trainer
 
+    if recipe.train.algorithm == "ppo":
+        from tamprl.baselines.ppo import PPOTrainer
+
+        trainer = trainer or PPOTrainer(recipe, run_dir, progress=progress, verbose=verbose)
+        return trainer.run(logger=logger)
     trainer = trainer or Trainer(recipe, run_dir, progress=progress, verbose=verbose)
     kind = recipe.runtime.kind
     if kind == "rounds":

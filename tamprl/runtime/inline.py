@@ -6,7 +6,7 @@ import time
 
 from tqdm import tqdm
 
-from tamprl.nodes import MotionNode, PriorityQueue, TaskNode, TrainingNode, WeightStore
+from tamprl.nodes import ExplorationNode, MotionNode, PriorityQueue, TaskNode, TrainingNode, WeightStore
 
 
 def build_nodes(recipe, trainer, q_task, q_motion, weights):
@@ -14,27 +14,37 @@ def build_nodes(recipe, trainer, q_task, q_motion, weights):
     rt, seed = recipe.runtime, recipe.seed * 100_003 + trainer.round
     task = [TaskNode(recipe.domain, recipe.objects, q_task, q_motion, seed=seed * 101 + i, sample_prob=rt.sample_prob,
                      run_log=trainer.run_log, name=f"task-{i}") for i in range(rt.task_nodes)]
-    motion = [MotionNode(recipe, q_task, q_motion, trainer.task_buffer, trainer.motion_buffer, seed=seed * 103 + i,
+    bufs = trainer.buffers
+    motion = [MotionNode(recipe, q_task, q_motion, bufs["task"], bufs["motion"], seed=seed * 103 + i,
                          weights=weights, feedback=recipe.feedback.motion, feedback_after=recipe.feedback.motion_after,
-                         run_log=trainer.run_log, name=f"motion-{i}") for i in range(rt.motion_nodes)]
+                         run_log=trainer.run_log, name=f"motion-{i}",
+                         explore_buffers=(bufs["explore_task"], bufs["explore_motion"])) for i in range(rt.motion_nodes)]
+    explore = [ExplorationNode(recipe, q_task, bufs["neg"], weights, seed=seed * 107 + i, run_log=trainer.run_log,
+                               name=f"explore-{i}") for i in range(recipe.exploration.nodes if recipe.feedback.task else 0)]
     training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every, rt.train_steps_per_plan)
-    return task, motion, training
+    return task, motion, explore, training
 
 
-def node_stats(task, motion, training, q_task, q_motion) -> dict:
+def node_stats(task, motion, training, q_task, q_motion, explore=()) -> dict:
     m = [n.stats for n in motion]
+    ex = {}
+    for n in explore:
+        for k, v in n.stats.items():
+            ex[f"explore_{k}"] = ex.get(f"explore_{k}", 0) + v
     actions = sum(s["actions"] for s in m)
     return {
         "task_plans": sum(n.stats["plans"] for n in task),
         "refined_plans": sum(s["refined_plans"] for s in m),
         "refine_failures": sum(s["failed"] for s in m),
         "transitions": sum(s["transitions"] for s in m),
+        "explore_transitions": sum(s["explore_transitions"] for s in m),
         "sco_iterations_per_action": sum(s["sco_iterations"] for s in m) / max(1, actions),
         "refine_s_per_action": sum(s["refine_s"] for s in m) / max(1, actions),
         "warm_actions": sum(s["warm_actions"] for s in m),
         "q_task": q_task.size(), "q_motion": q_motion.size(),
         "train_steps": training.steps, "weights_version": training.weights.latest_version(),
         **training.last_losses,
+        **ex,
     }
 
 
@@ -44,7 +54,7 @@ def run_inline(recipe, run_dir, progress: bool = True, verbose: bool = True, log
     trainer = trainer or Trainer(recipe, run_dir, progress=False, verbose=verbose)
     trainer.progress = False  # the training node's short fits would each draw a bar
     q_task, q_motion, weights = PriorityQueue(), PriorityQueue(), WeightStore()
-    task, motion, training = build_nodes(recipe, trainer, q_task, q_motion, weights)
+    task, motion, explore, training = build_nodes(recipe, trainer, q_task, q_motion, weights)
     r = recipe
     start = time.perf_counter() - trainer.elapsed
     next_round = time.perf_counter() + 60.0 * r.runtime.round_min
@@ -56,10 +66,15 @@ def run_inline(recipe, run_dir, progress: bool = True, verbose: bool = True, log
         for node in motion:
             if node.step().get("refined"):
                 bar.update(1)
+        ratio = r.exploration.episodes_per_plan
+        plans = sum(n.stats["refined_plans"] for n in motion)
+        for node in explore:
+            if ratio <= 0 or sum(e.stats["episodes"] for e in explore) < ratio * max(1, plans):
+                node.step()
         training.plans_seen = sum(n.stats["refined_plans"] for n in motion)
         training.step()
         if time.perf_counter() >= next_round:
-            stats = node_stats(task, motion, training, q_task, q_motion)
+            stats = node_stats(task, motion, training, q_task, q_motion, explore)
             bar.set_postfix(q_task=stats["q_task"], q_motion=stats["q_motion"], v=stats["weights_version"])
             trainer.episodes_collected = stats["refined_plans"]
             trainer.end_round(stats, start, logger)

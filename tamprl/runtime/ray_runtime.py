@@ -1,13 +1,16 @@
-"""``runtime: ray``: every task and motion node a Ray actor; the training node and the
-datasets in the driver.
+"""``runtime: ray``: every node a Ray actor (task, motion, training); the driver only
+routes messages and draws the console.
 
 Q_task and Q_motion are :class:`~tamprl.nodes.PriorityQueue` actors that the nodes
 reach through :class:`RemoteQueue` (same method names, so node code does not change).
-A motion actor's ``step`` returns the rows it labelled, and the driver extends the
-TorchRL buffers with them at once: supervision is in the driver's buffers, and on disk
-at the next checkpoint, as soon as it exists anywhere. Actors restart when they crash
-(``max_restarts=-1``); a step lost with its actor is resubmitted.
-``ray.address`` joins a cluster; without it a local Ray instance starts.
+The training actor owns the TorchRL buffers and the checkpoint. A motion actor's
+``step`` returns the rows it labelled as separate objects, which the driver hands to
+the training actor by reference (the rows never pass through the driver). Actors
+restart when they crash (``max_restarts=-1``); a motion step lost with its actor is
+resubmitted. Rows not yet in a checkpoint stay referenced by the driver, so a
+restarted training actor (which resumes from the checkpoint) gets them again: no
+supervision that reached the driver is lost. ``ray.address`` joins a cluster; without
+it a local Ray instance starts.
 """
 
 from __future__ import annotations
@@ -16,8 +19,10 @@ import time
 
 from tqdm import tqdm
 
-from tamprl.nodes import MotionNode, PriorityQueue, TaskNode, WeightStore
+from tamprl.nodes import ExplorationNode, MotionNode, PriorityQueue, TaskNode, WeightStore
 from tamprl.nodes.training_node import TrainingNode
+
+ROWS_PER_STEP = 2  # what a motion or exploration actor's step returns: result, {buffer: rows}
 
 
 class RemoteQueue:
@@ -84,29 +89,103 @@ class TaskActor:
         return out
 
 
+def _take(outboxes: dict) -> dict:
+    """{buffer name: rows} of the outboxes that hold any."""
+    return {name: rows for name, box in outboxes.items() if (rows := box.take()) is not None}
+
+
 class MotionActor:
     def __init__(self, recipe, q_task, q_motion, seed: int, name: str, run_dir=None):
-        self.task_rows, self.motion_rows = _Outbox(), _Outbox()
+        self.out = {name: _Outbox() for name in ("task", "motion", "explore_task", "explore_motion")}
         self.weights = WeightStore()
-        self.node = MotionNode(recipe, RemoteQueue(q_task), RemoteQueue(q_motion), self.task_rows, self.motion_rows,
+        self.node = MotionNode(recipe, RemoteQueue(q_task), RemoteQueue(q_motion), self.out["task"], self.out["motion"],
                                seed, weights=self.weights, feedback=recipe.feedback.motion,
-                               feedback_after=recipe.feedback.motion_after, run_log=_run_log(run_dir), name=name)
+                               feedback_after=recipe.feedback.motion_after, run_log=_run_log(run_dir), name=name,
+                               explore_buffers=(self.out["explore_task"], self.out["explore_motion"]))
+
+    def set_weights(self, version: int, state) -> None:
+        self.weights.set(version, state)
+
+    def step(self):
+        """(what the node did, {buffer name: rows})."""
+        out = self.node.step()
+        stats = {k: self.node.stats[k] for k in ("actions", "warm_actions", "sco_iterations", "refine_s")}
+        return {**out, "node_stats": stats}, _take(self.out)
+
+
+class ExplorationActor:
+    def __init__(self, recipe, q_task, seed: int, name: str, run_dir=None):
+        self.out = {"neg": _Outbox()}
+        self.weights = WeightStore()
+        self.node = ExplorationNode(recipe, RemoteQueue(q_task), self.out["neg"], self.weights, seed,
+                                    run_log=_run_log(run_dir), name=name)
 
     def set_weights(self, version: int, state) -> None:
         self.weights.set(version, state)
 
     def step(self):
         out = self.node.step()
-        stats = {k: self.node.stats[k] for k in ("actions", "warm_actions", "sco_iterations", "refine_s")}
-        return {**out, "node_stats": stats}, self.task_rows.take(), self.motion_rows.take()
+        if out.get("waiting"):
+            time.sleep(0.2)
+        return {**out, "node_stats": dict(self.node.stats)}, _take(self.out)
+
+
+class TrainingActor:
+    """The training node with the datasets and the checkpoint (a :class:`Trainer`
+    resumed from the run directory, so a restarted actor continues from the last
+    round's checkpoint). ``extend`` takes numbered row batches and skips numbers it
+    has seen, so the driver can resend everything since the checkpoint after a crash
+    without doubling rows."""
+
+    def __init__(self, recipe, run_dir):
+        from tamprl.train import Trainer
+
+        self.trainer = Trainer(recipe, run_dir, progress=False, verbose=False)
+        rt = recipe.runtime
+        self.weights = WeightStore()
+        last = self.trainer.history[-1] if self.trainer.history else {}
+        self.weights.version = int(last.get("weights_version", 0))  # versions keep counting up
+        self.node = TrainingNode(self.trainer, self.weights, rt.train_steps_per_call, rt.publish_every,
+                                 rt.train_steps_per_plan)
+        self._applied: set[int] = set()
+
+    def state(self) -> dict:
+        t = self.trainer
+        return {"round": t.round, "elapsed": t.elapsed, "history": t.history, "weights_version": self.weights.version,
+                "buffer": len(t.motion_buffer)}
+
+    def extend(self, seq: int, rows: dict) -> int:
+        """Rows ({buffer name: TensorDict}) numbered ``seq``; a number seen is skipped."""
+        if seq not in self._applied:
+            for name, td in rows.items():
+                self.trainer.buffers[name].extend(td)
+        self._applied.add(seq)
+        return len(self.trainer.motion_buffer)
+
+    def step(self, plans_seen: int):
+        """(what the node did, (version, weights) when it published else None, buffer size)."""
+        self.node.plans_seen = plans_seen
+        out = self.node.step()
+        published = self.weights.get() if "published" in out else None
+        if out.get("waiting"):
+            time.sleep(0.02)
+        return {**out, "steps": self.node.steps}, published, len(self.trainer.motion_buffer)
+
+    def end_round(self, stats: dict, elapsed: float) -> dict:
+        """Evaluate and checkpoint (buffers included); the history row."""
+        self.trainer.episodes_collected = stats.get("refined_plans", 0)
+        row = self.trainer.end_round(stats, elapsed=elapsed)
+        self._applied.clear()  # all in the checkpoint now; the driver forgets them too
+        return row
 
 
 CONSOLE_EVERY_S = 5.0
 TASK_CPUS = 0.25  # FF takes milliseconds; a task node mostly waits for Q_motion to drain
 MOTION_CPUS = 1.0
+EXPLORE_CPUS = 0.5  # rollouts of a small policy; it waits for weights at first
 
 
-def _start_ray(address: str, task_nodes: int, motion_nodes: int):
+def _start_ray(address: str, task_nodes: int, motion_nodes: int, explore_nodes: int = 0):
     """Join ``address``, or start a local instance with at least as many logical CPUs as
     the nodes ask for: Ray would otherwise leave the actors that do not fit pending
     (on 2 cores, 2 motion nodes and a task node ask for 2.25)."""
@@ -121,107 +200,199 @@ def _start_ray(address: str, task_nodes: int, motion_nodes: int):
     if address:
         ray.init(address=address, **kwargs)
     else:
-        need = math.ceil(motion_nodes * MOTION_CPUS + task_nodes * TASK_CPUS)
+        need = math.ceil(motion_nodes * MOTION_CPUS + task_nodes * TASK_CPUS + explore_nodes * EXPLORE_CPUS)
         ray.init(num_cpus=max(os.cpu_count() or 1, need), **kwargs)
 
 
 def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None, trainer=None) -> list[dict]:
+    """``trainer``, when given (the CLI's, built to check the run directory), is only
+    read for where the run stands: the training actor builds its own."""
     import ray
 
-    from tamprl.train import Trainer
-
-    trainer = trainer or Trainer(recipe, run_dir, progress=False, verbose=verbose)
-    trainer.progress = False
+    if trainer is not None:
+        trainer.close()
     rt = recipe.runtime
-    _start_ray(rt.ray_address, rt.task_nodes, rt.motion_nodes)
+    _start_ray(rt.ray_address, rt.task_nodes, rt.motion_nodes,
+               recipe.exploration.nodes if recipe.feedback.task else 0)
     queue_cls = ray.remote(num_cpus=0)(PriorityQueue)
     q_task, q_motion = queue_cls.remote(), queue_cls.remote()
     restart = dict(max_restarts=-1, max_task_retries=0)
-    seed = recipe.seed * 100_003 + trainer.round
+    run_dir = str(run_dir)
+    # The training actor shares a core with the driver's routing (which mostly waits).
+    learner = ray.remote(num_cpus=0, **restart)(TrainingActor).remote(recipe, run_dir)
+    state = ray.get(learner.state.remote())
+    seed = recipe.seed * 100_003 + state["round"]
     task_cls = ray.remote(num_cpus=TASK_CPUS, **restart)(TaskActor)
     motion_cls = ray.remote(num_cpus=MOTION_CPUS, **restart)(MotionActor)
-    run_dir = str(trainer.run_dir)
     tasks = [task_cls.remote(recipe, q_task, q_motion, seed * 101 + i, f"task-{i}", run_dir)
              for i in range(rt.task_nodes)]
     motions = [motion_cls.remote(recipe, q_task, q_motion, seed * 103 + i, f"motion-{i}", run_dir)
                for i in range(rt.motion_nodes)]
+    explore_cls = ray.remote(num_cpus=EXPLORE_CPUS, **restart)(ExplorationActor)
+    explorers = [explore_cls.remote(recipe, q_task, seed * 107 + i, f"explore-{i}", run_dir)
+                 for i in range(recipe.exploration.nodes if recipe.feedback.task else 0)]
     node_stats = [dict(actions=0, warm_actions=0, sco_iterations=0, refine_s=0.0) for _ in motions]
-    weights = WeightStore()
-    training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every, rt.train_steps_per_plan)
-    counts = {"task_plans": 0, "refined_plans": 0, "refine_failures": 0, "transitions": 0, "restarts": 0}
-    pending = {}  # ObjectRef -> (kind, index)
+    explore_stats = [{} for _ in explorers]
+    counts = {"task_plans": 0, "refined_plans": 0, "refine_failures": 0, "transitions": 0, "restarts": 0,
+              "explore_transitions": 0}
+    history = state["history"]
+    version, last_losses, buffer_size, train_steps = state["weights_version"], {}, state["buffer"], 0
+    pending = {}  # ObjectRef -> (kind, index, row refs)
+    unsaved: dict[int, tuple] = {}  # row batches the training actor got since its checkpoint
+    seq = 0
 
     def submit(kind, i):
-        actor = tasks[i] if kind == "task" else motions[i]
-        pending[actor.step.remote()] = (kind, i)
+        if kind == "task":
+            pending[tasks[i].step.remote()] = (kind, i, None)
+        elif kind in ("motion", "explore"):
+            actor = motions[i] if kind == "motion" else explorers[i]
+            ref, rows_ref = actor.step.options(num_returns=ROWS_PER_STEP).remote()
+            pending[ref] = (kind, i, rows_ref)
+        else:
+            pending[learner.step.remote(counts["refined_plans"])] = (kind, 0, None)
+
+    parked: set[int] = set()  # exploration nodes waiting for the motion nodes
+
+    def explore_allowed() -> bool:
+        ratio = recipe.exploration.episodes_per_plan
+        episodes = sum(n.get("episodes", 0) for n in explore_stats)
+        return ratio <= 0 or episodes < ratio * max(1, counts["refined_plans"])
+
+    def resend():
+        """After a training-actor restart: everything since its checkpoint, again."""
+        counts["restarts"] += 1
+        for k, rows_ref in sorted(unsaved.items()):
+            learner.extend.remote(k, rows_ref)
 
     for i in range(len(tasks)):
         submit("task", i)
     for i in range(len(motions)):
         submit("motion", i)
-    sent_version = 0
-    start = time.perf_counter() - trainer.elapsed
+    for i in range(len(explorers)):
+        submit("explore", i)
+    submit("train", 0)
+    sent_version = version
+    start = time.perf_counter() - state["elapsed"]
     next_round = time.perf_counter() + 60.0 * rt.round_min
     bar = tqdm(desc="ray nodes", unit="plan", disable=not progress)
     next_console = 0.0
     try:
-        while trainer.round < recipe.train.rounds and (time.perf_counter() - start) / 60.0 < recipe.train.time_budget_min:
+        while len(history) < recipe.train.rounds and (time.perf_counter() - start) / 60.0 < recipe.train.time_budget_min:
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.05)
             for ref in ready:
-                kind, i = pending.pop(ref)
+                kind, i, rows = pending.pop(ref)
                 try:
                     out = ray.get(ref)
                 except ray.exceptions.RayActorError:
-                    counts["restarts"] += 1  # the actor died with this step; Ray restarts it
+                    if kind == "train":
+                        resend()
+                    else:
+                        counts["restarts"] += 1  # the actor died with this step; Ray restarts it
                     submit(kind, i)
                     continue
                 if kind == "task":
                     counts["task_plans"] += out.get("planned", 0)
-                else:
-                    result, task_rows, motion_rows = out
-                    if task_rows is not None:
-                        trainer.task_buffer.extend(task_rows)
-                        trainer.motion_buffer.extend(motion_rows)
-                        counts["transitions"] += len(task_rows)
+                elif kind == "motion":
+                    result = out
+                    n_rows = result.get("transitions", 0)
+                    if n_rows:
+                        seq += 1
+                        unsaved[seq] = rows
+                        learner.extend.remote(seq, rows)
+                        counts["explore_transitions" if result.get("origin") == "explore" else "transitions"] += n_rows
                     counts["refined_plans"] += result.get("refined", 0)
                     counts["refine_failures"] += result.get("failed", 0)
                     node_stats[i] = result["node_stats"]  # running totals (reset if the actor restarted)
                     bar.update(result.get("refined", 0))
                     if result.get("idle"):
                         time.sleep(0.01)
+                elif kind == "explore":
+                    if out.get("negatives"):
+                        seq += 1
+                        unsaved[seq] = rows
+                        learner.extend.remote(seq, rows)
+                    explore_stats[i] = out["node_stats"]
+                    if not explore_allowed():
+                        parked.add(i)  # resubmitted once the motion nodes catch up
+                        continue
+                else:
+                    step_out, published, buffer_size = out
+                    train_steps = step_out["steps"]
+                    if "trained" in step_out:
+                        last_losses = {k: v for k, v in step_out.items() if k.startswith(("loss", "accuracy"))}
+                    if published is not None:
+                        version, weights_state = published
+                        readers = (motions if recipe.feedback.motion else []) + explorers
+                        if readers and version != sent_version:
+                            shared = ray.put(weights_state)
+                            for m in readers:
+                                m.set_weights.remote(version, shared)
+                            sent_version = version
                 submit(kind, i)
-            training.plans_seen = counts["refined_plans"]
-            if training.step().get("waiting") and not ready:
-                time.sleep(0.01)
+            if parked and explore_allowed():
+                for j in sorted(parked):
+                    submit("explore", j)
+                parked.clear()
             if time.perf_counter() >= next_console:  # the live console line
                 minutes = max((time.perf_counter() - start) / 60.0, 1e-9)
-                last = trainer.history[-1] if trainer.history else {}
+                last = history[-1] if history else {}
                 bar.set_postfix(plans_min=f"{counts['refined_plans'] / minutes:.0f}",
                                 q_task=ray.get(q_task.size.remote()), q_motion=ray.get(q_motion.size.remote()),
-                                buffer=len(trainer.motion_buffer), loss=f"{training.last_losses.get('loss_task', float('nan')):.3f}",
-                                v=weights.version, success=f"{last.get('success_rate', float('nan')):.0%}")
+                                buffer=buffer_size, loss=f"{last_losses.get('loss_task', float('nan')):.3f}",
+                                v=version, success=f"{last.get('success_rate', float('nan')):.0%}")
                 next_console = time.perf_counter() + CONSOLE_EVERY_S
-            if recipe.feedback.motion and weights.version != sent_version:
-                _, state = weights.get()
-                ref = ray.put(state)
-                for m in motions:
-                    m.set_weights.remote(weights.version, ref)
-                sent_version = weights.version
             if time.perf_counter() >= next_round:
                 stats = {**counts, "q_task": ray.get(q_task.size.remote()), "q_motion": ray.get(q_motion.size.remote()),
-                         "train_steps": training.steps, "weights_version": weights.version,
-                         "motion_nodes": len(motions), "task_nodes": len(tasks), **training.last_losses}
+                         "weights_version": version, "train_steps": train_steps, "motion_nodes": len(motions), "task_nodes": len(tasks),
+                         **last_losses}
                 actions = sum(n["actions"] for n in node_stats)
                 stats["warm_actions"] = sum(n["warm_actions"] for n in node_stats)
                 stats["sco_iterations_per_action"] = sum(n["sco_iterations"] for n in node_stats) / max(1, actions)
                 stats["refine_s_per_action"] = sum(n["refine_s"] for n in node_stats) / max(1, actions)
                 minutes = (time.perf_counter() - start) / 60.0
                 stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
-                trainer.episodes_collected = counts["refined_plans"]
-                trainer.end_round(stats, start, logger)
+                stats.update(_explore_totals(explore_stats))
+                row = _end_round(learner, stats, time.perf_counter() - start, resend)
+                unsaved.clear()
+                history.append(row)
+                _log_row(row, logger, recipe, verbose)
                 next_round = time.perf_counter() + 60.0 * rt.round_min
     finally:
         bar.close()
-        for a in tasks + motions:
+        for a in tasks + motions + explorers + [learner]:
             ray.kill(a, no_restart=True)
-    return trainer.history
+    if trainer is not None:  # what the CLI reports
+        trainer.history, trainer.round = history, len(history)
+    return history
+
+
+def _explore_totals(per_node: list[dict]) -> dict:
+    """Exploration counts over the nodes, prefixed ``explore_`` for the round's row."""
+    if not per_node:
+        return {}
+    keys_ = set().union(*per_node)
+    return {f"explore_{k}": sum(n.get(k, 0) for n in per_node) for k in sorted(keys_)}
+
+
+def _end_round(learner, stats: dict, elapsed: float, resend) -> dict:
+    """The training actor's round end; retried (after resending the rows) if it dies."""
+    import ray
+
+    while True:
+        try:
+            return ray.get(learner.end_round.remote(stats, elapsed))
+        except ray.exceptions.RayActorError:
+            resend()
+
+
+def _log_row(row: dict, logger, recipe, verbose: bool) -> None:
+    if logger is not None:
+        for k, v in row.items():
+            if isinstance(v, (int, float)) and k != "round":
+                logger.log_scalar(k, v, step=row["round"])
+    if verbose:
+        tqdm.write(
+            f"round {row['round']}/{recipe.train.rounds}  {row['wall_s'] / 60:.1f} min  plans {row.get('refined_plans', 0)}  "
+            f"buffer {row.get('motion_buffer', 0)}  task loss {row.get('loss_task', float('nan')):.3f}  "
+            f"motion loss {row.get('loss_motion', float('nan')):.4f}  eval success {row['success_rate']:.0%}"
+        )

@@ -222,5 +222,36 @@ class PickPlace2DDomain:
             return extra
         return frozenset(f for f in extra if not f.startswith(f"(obstructs {args[0]} "))
 
+    # -- the execution monitor (task feedback, appendix A) --
+    def preconditions_hold(self, world: World, action: str) -> bool:
+        """``action``'s PDDL precondition in the symbolic state read off ``world``
+        (expansion fluents aside: those only come from failed refinements)."""
+        name, args = parse_action(action)
+        schema = next((a for a in _lifted_domain(world.n_objects).actions if a.name == name), None)
+        if schema is None or len(args) != len(schema.parameters):
+            return False
+        sub = {p: v for (p, _), v in zip(schema.parameters, args)}
+        state = {_atom(f) for f in world.fluents()}
+
+        def ground(atom):
+            return atom[0], tuple(sub.get(x, x) for x in atom[1])
+
+        return all(ground(a) in state for a in schema.pre_pos) and not any(ground(a) in state for a in schema.pre_neg)
+
+    def postconditions_hold(self, world: World, action: str) -> bool:
+        """Whether ``action`` is done in ``world`` (read off the simulator): the object
+        held, over its target, or released and backed off from. The same tests end
+        the expert's actions, so monitor and labels agree on where actions switch."""
+        from tamprl.domains.pickplace2d.execute import postcondition_holds
+
+        name, args = parse_action(action)
+        obj = world.index(args[0])
+        if name == "moveto-and-grasp":
+            return world.held == obj
+        target = geo.TARGETS[target_names().index(args[1])]
+        if name == "transfer":
+            return world.held == obj and postcondition_holds(name, obj, target, world.robot, world.obj_pos)
+        return world.held is None and postcondition_holds(name, obj, target, world.robot, world.obj_pos)
+
     def initial_world(self, problem: PickPlaceProblem) -> World:
         return problem.x0.copy()

@@ -25,6 +25,8 @@ V_LIM = TRACK_SPEED_MARGIN * geo.MAX_STEP / geo.CONTROL_DT
 W_LIM = TRACK_SPEED_MARGIN * geo.MAX_ROT_STEP / geo.CONTROL_DT
 ACTION_SCALE = np.array([V_LIM, V_LIM, W_LIM, 1.0])
 STEPS_PER_OBJECT = 160
+REWARDS = ("progress", "shaped")
+SUCCESS_BONUS = 10.0
 
 
 def obs_dim(n_objects: int) -> int:
@@ -70,7 +72,14 @@ class PickPlace2DEnv(EnvBase):
     uint8 HWC) rendered offscreen by MuJoCo; see :mod:`tamprl.rendering`."""
 
     def __init__(self, n_objects: int = 1, max_steps: int | None = None, seed: int = 0, device="cpu",
-                 pixels: bool = False, pixel_size: int = 80):
+                 pixels: bool = False, pixel_size: int = 80, reward: str = "progress"):
+        """``reward``: "progress", how much closer the objects got to their targets; or
+        "shaped" (the RL baselines' dense reward), that plus how much closer the grasp
+        point got to the nearest misplaced object while the gripper is empty, plus
+        SUCCESS_BONUS on success."""
+        if reward not in REWARDS:
+            raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
+        self.reward_mode = reward
         check_object_count(n_objects)
         super().__init__(device=device, batch_size=torch.Size([]))
         self.n_objects = n_objects
@@ -132,6 +141,7 @@ class PickPlace2DEnv(EnvBase):
         self._goal_vec = encode_goal(problem.goal, self.n_objects)
         self._steps = 0
         self._dist = self._goal_distance()
+        self._reach = self._reach_distance()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         a = tensordict[keys.ACTION].detach().cpu().numpy().astype(np.float64)
@@ -140,6 +150,13 @@ class PickPlace2DEnv(EnvBase):
         dist = self._goal_distance()
         reward = self._dist - dist  # dense: progress of objects toward their targets
         self._dist = dist
+        if self.reward_mode == "shaped":
+            reach = self._reach_distance()
+            if reach is not None and self._reach is not None:
+                reward += self._reach - reach
+            self._reach = reach
+            if goal_satisfied(self.sim.state()["obj_pos"], self.problem.goal):
+                reward += SUCCESS_BONUS
         return self._observe(reward=reward)
 
     # -- helpers --
@@ -149,6 +166,18 @@ class PickPlace2DEnv(EnvBase):
         return float(
             sum(np.linalg.norm(obj[int(o[3:])] - geo.TARGETS[targs.index(t)]) for o, t in self.problem.goal.items())
         )
+
+    def _reach_distance(self) -> float | None:
+        """Grasp point to the nearest object off its target, while nothing is held."""
+        if self.reward_mode != "shaped" or self.sim.held_object() is not None:
+            return None
+        st = self.sim.state()
+        x, y, th = st["robot_pose"]
+        g = np.array([x + geo.GRASP_OFFSET * np.cos(th), y + geo.GRASP_OFFSET * np.sin(th)])
+        targs = target_names()
+        off = [st["obj_pos"][int(o[3:])] for o, t in self.problem.goal.items()
+               if np.linalg.norm(st["obj_pos"][int(o[3:])] - geo.TARGETS[targs.index(t)]) > geo.OBJ_RADIUS]
+        return float(min(np.linalg.norm(p - g) for p in off)) if off else None
 
     def initial_distance(self) -> float:
         return float(

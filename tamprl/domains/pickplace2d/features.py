@@ -32,6 +32,15 @@ def label(action: str) -> tuple[int, list[int]]:
     return SCHEMA_INDEX[name], [obj, targ]
 
 
+def action_name(task: int, params) -> str:
+    """(1, [1, 3]) -> "(transfer can1 targ3)", the inverse of :func:`label`."""
+    name = SCHEMA_NAMES[int(task)]
+    obj = f"can{int(params[0])}"
+    if not SLOT_USED[int(task), 1]:
+        return f"({name} {obj})"
+    return f"({name} {obj} {target_names()[int(params[1])]})"
+
+
 def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int) -> torch.Tensor:
     """(..., ATTENTION_DIM): displacement in the robot frame (x, y), its length, and the
     heading's cos/sin relative to the displacement direction."""

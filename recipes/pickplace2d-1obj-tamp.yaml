@@ -1,0 +1,7 @@
+# 1 object(s), tamp feedback: motion and task feedback together (the paper's full system).
+extends: pickplace2d-1obj-motion.yaml
+feedback:
+  task: true
+  task_after: 10
+runtime:
+  sample_prob: 0.5  # fresh problems half the time, so base supervision keeps coming

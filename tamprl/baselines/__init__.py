@@ -1,0 +1,1 @@
+"""Reinforcement-learning baselines the imitation results are compared with (paper 4.1)."""

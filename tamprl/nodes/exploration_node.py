@@ -1,0 +1,191 @@
+"""Exploration node (paper appendix A, algorithm 3): task feedback.
+
+Rolls π_lo ∘ π_hi out on sampled problems under an execution monitor: an abstract
+action starts only when its preconditions hold and runs until its postconditions
+hold. What the monitor rejects becomes a negative example for π_hi (``D_neg``):
+
+- a proposal whose preconditions fail (alternatives are then drawn from the softmax
+  of π_hi's logits at a temperature that grows by ``eta`` with each rejection);
+- a premature switch (the running action's postconditions do not hold yet);
+- a delayed switch (they hold, and π_hi still proposes the same action).
+
+States where π_hi needs supervision go back to Q_task: the current state after a
+precondition failure or a delayed switch, the last trusted transition after a
+premature switch or a rollout that ends short of the goal. The monitor exists only
+here, in training; evaluation runs the bare policy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from tamprl.data import keys
+from tamprl.nodes.messages import TaskRequest
+
+# Why a proposal was rejected (the ``reason`` of a negative row and of a request).
+PRECONDITION, PREMATURE, DELAYED, UNFINISHED = "precondition", "premature", "delayed", "unfinished"
+
+
+class ExplorationNode:
+    def __init__(self, recipe, q_task, neg_buffer, weights, seed: int, run_log=None, name: str = "explore-0"):
+        from tamprl.domains import get_domain
+        from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+
+        torch.set_num_threads(1)
+        self.recipe = recipe
+        self.cfg = recipe.exploration
+        self.domain = get_domain(recipe.domain)
+        self.q_task, self.neg_buffer, self.weights = q_task, neg_buffer, weights
+        self.n_objects = recipe.objects
+        self.env = PickPlace2DEnv(recipe.objects, seed=seed)
+        self.rng = np.random.default_rng(seed)
+        self.gen = torch.Generator().manual_seed(int(seed) % (2**63))
+        self.run_log = run_log
+        self.name = name
+        self.after = recipe.feedback.task_after
+        self._policy = None
+        self._version = -1
+        self.stats = {"episodes": 0, "successes": 0, "negatives": 0, "requests": 0, "dropped": 0, "abandoned": 0,
+                      PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0}
+
+    # -- the current policy --
+    def policy(self):
+        """The latest published weights as a policy, or None before ``task_after`` versions."""
+        version, state = self.weights.get()
+        if state is None or version < self.after:
+            return None
+        if version != self._version:
+            from tamprl.train import build_policy
+
+            if self._policy is None:
+                self._policy = build_policy(self.recipe)
+            self._policy.load_state_dict(state)
+            self._policy.eval()
+            self._version = version
+        return self._policy
+
+    def step(self) -> dict:
+        policy = self.policy()
+        if policy is None:
+            return {"waiting": 1}
+        from tamprl.domains.pickplace2d.world import sample_problem
+
+        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)))
+        return self.explore(policy, problem)
+
+    # -- algorithm 3 --
+    def _sample(self, task_policy, logits: torch.Tensor, temperature: float, tried: set[str]) -> str | None:
+        """A proposal drawn from softmax(logits / temperature), type first and then the
+        slots of that type; proposals already tried at this state are drawn again."""
+        from tamprl.domains.pickplace2d import features
+
+        for _ in range(50):
+            heads = task_policy.heads(logits)
+            t = int(torch.multinomial(torch.softmax(heads[0] / temperature, -1), 1, generator=self.gen))
+            heads = task_policy.heads(logits, torch.tensor(t))
+            params = [int(torch.multinomial(torch.softmax(h / temperature, -1), 1, generator=self.gen))
+                      for h in heads[1:]]
+            a = features.action_name(t, params)
+            if a not in tried:
+                return a
+        return None
+
+    @torch.no_grad()
+    def explore(self, policy, problem) -> dict:
+        """One monitored rollout of ``policy`` on ``problem``: what it added."""
+        from tamprl.domains.pickplace2d import features
+        from tamprl.domains.pickplace2d.world import PickPlaceProblem, World
+
+        env, dom, cfg = self.env, self.domain, self.cfg
+        task_policy = policy.task_policy
+        td = env.reset_problem(problem)
+        negatives: list[TensorDict] = []
+        requests: list[tuple[str, World]] = []
+        mistakes: set[tuple[int, str, str]] = set()  # (segment, reason, action): one row each
+        current: str | None = None
+        segment = 0
+        trusted = World.from_sim(env.sim)  # the state of the last action transition
+        stuck, success, abandoned = 0, False, False
+        path = []  # robot x, y per step, for the run log
+
+        def negative(reason: str, action: str) -> None:
+            if (segment, reason, action) in mistakes:
+                return
+            mistakes.add((segment, reason, action))
+            task, params = features.label(action)
+            negatives.append(TensorDict({
+                keys.OBSERVATION: td[keys.OBSERVATION].clone(), keys.LIDAR: td[keys.LIDAR].clone(),
+                keys.GOAL: td[keys.GOAL].clone(), keys.TASK: torch.tensor(task),
+                keys.TASK_PARAMS: torch.tensor(params), keys.PLAN_ID: torch.tensor(-1),
+                "negative": torch.tensor(True),
+            }, batch_size=[]))
+            self.stats[reason] += 1
+
+        def request(reason: str, world: World) -> None:
+            if len(requests) < cfg.requests_per_episode and all(r != reason for r, _ in requests):
+                requests.append((reason, world.copy()))
+
+        for _ in range(env.max_steps):
+            world = World.from_sim(env.sim)
+            path.append(world.robot[:2].copy())
+            logits = task_policy.logits(td)
+            heads = task_policy.heads(logits)
+            proposal = features.action_name(int(heads[0].argmax()), [int(h.argmax()) for h in heads[1:]])
+            done = current is None or dom.postconditions_hold(world, current)
+            if proposal != current and done:
+                trusted = world
+                if not dom.preconditions_hold(world, proposal):
+                    request(PRECONDITION, world)
+                temperature, tried = cfg.temperature, {proposal}
+                while not dom.preconditions_hold(world, proposal) and len(tried) <= cfg.max_candidates:
+                    negative(PRECONDITION, proposal)
+                    temperature *= cfg.eta
+                    proposal = self._sample(task_policy, logits, temperature, tried)
+                    if proposal is None:
+                        break
+                    tried.add(proposal)
+                if proposal is None or not dom.preconditions_hold(world, proposal):
+                    abandoned = True  # no valid action found: start over
+                    break
+                current, segment, stuck = proposal, segment + 1, 0
+            elif proposal != current and not done:
+                request(PREMATURE, trusted)
+                negative(PREMATURE, proposal)
+            elif proposal == current and done:
+                negative(DELAYED, current)
+                request(DELAYED, world)
+                stuck += 1
+                if stuck >= cfg.stuck_steps:
+                    break
+            task, params = features.label(current)
+            td.set(keys.TASK, torch.tensor(task))
+            td.set(keys.TASK_PARAMS, torch.tensor(params))
+            td = policy.module[2](policy.module[1](td))  # π_lo through the attention module, for ``current``
+            td = env.step(td)["next"]
+            if bool(td[keys.SUCCESS]):
+                success = True
+                break
+        if not success:
+            request(UNFINISHED, trusted)
+            if not abandoned:
+                self.stats[UNFINISHED] += 1
+        pushed = 0
+        if self.q_task.size() >= cfg.max_queue:
+            self.stats["dropped"] += len(requests)
+            requests = []  # the planners are behind: keep the negatives, skip the requests
+        for reason, world in requests:
+            sub = PickPlaceProblem(world, dict(problem.goal), problem.seed)
+            pushed += bool(self.q_task.push(0, TaskRequest(sub, world.copy(), origin="explore")))
+        if negatives:
+            self.neg_buffer.extend(torch.stack(negatives))
+        self.stats["episodes"] += 1
+        self.stats["successes"] += success
+        self.stats["abandoned"] += abandoned
+        self.stats["negatives"] += len(negatives)
+        self.stats["requests"] += pushed
+        if self.run_log is not None:
+            self.run_log.log_rollout(self.name, problem.seed, success, len(path), np.array(path), self._version)
+        return {"explored": 1, "success": int(success), "negatives": len(negatives), "requests": pushed,
+                "abandoned": int(abandoned)}

@@ -1,0 +1,44 @@
+"""The PPO baseline: TorchRL's ClipPPOLoss on the same env with the dense reward."""
+
+import numpy as np
+import torch
+
+from tamprl.data import keys
+from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+from tamprl.recipes import load_recipe
+from tamprl.train import evaluate, load_policy
+
+
+def test_shaped_reward_pays_for_reaching_and_for_success():
+    env = PickPlace2DEnv(1, reward="shaped")
+    td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([3])))
+    robot, obj = env.sim.state()["robot_pose"], env.sim.state()["obj_pos"][0]
+    d = obj - robot[:2]
+    # drive straight at the object (world frame velocities), gripper open
+    toward = np.r_[d / np.linalg.norm(d), 0.0, -1.0].astype(np.float32)
+    away = np.r_[-d / np.linalg.norm(d), 0.0, -1.0].astype(np.float32)
+    r_toward = env.step(td.set(keys.ACTION, torch.from_numpy(toward)))["next", "reward"].item()
+    r_away = env.step(td.set(keys.ACTION, torch.from_numpy(away)))["next", "reward"].item()
+    assert r_toward > 0 > r_away
+    plain = PickPlace2DEnv(1)
+    td = plain.reset(plain.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([3])))
+    assert plain.step(td.set(keys.ACTION, torch.from_numpy(toward)))["next", "reward"].item() == 0.0
+
+
+def test_ppo_trains_checkpoints_and_resumes(tmp_path):
+    from tamprl.baselines.ppo import PPOTrainer
+
+    overrides = ["train.rounds=2", "ppo.frames_per_round=256", "ppo.epochs=2", "eval.episodes=2", "collect.workers=1"]
+    recipe = load_recipe("recipes/pickplace2d-1obj-ppo.yaml", overrides)
+    trainer = PPOTrainer(recipe, tmp_path / "run", progress=False, verbose=False)
+    before = [p.detach().clone() for p in trainer.policy.parameters()]
+    hist = trainer.run()
+    assert [h["round"] for h in hist] == [1, 2] and hist[-1]["frames"] == 512
+    assert any(not torch.equal(a, b) for a, b in zip(before, trainer.policy.parameters()))
+    assert np.isfinite(hist[-1]["loss_critic"])
+    policy, rec = load_policy(tmp_path / "run" / "checkpoint.pt")  # what tamprl eval reads
+    assert rec.train.algorithm == "ppo"
+    assert 0.0 <= evaluate(policy, 1, 2, 5).success_rate <= 1.0
+    more = load_recipe("recipes/pickplace2d-1obj-ppo.yaml", overrides[1:] + ["train.rounds=3"])
+    again = PPOTrainer(more, tmp_path / "run", progress=False, verbose=False)
+    assert again.round == 2 and len(again.run()) == 3

@@ -1,0 +1,117 @@
+"""Task feedback: the execution monitor, negative examples, requests back to Q_task (appendix A)."""
+
+import numpy as np
+import pytest
+import torch
+
+from tamprl.data import buffers as B
+from tamprl.data import keys
+from tamprl.domains.pickplace2d import features
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.domain import PickPlace2DDomain
+from tamprl.domains.pickplace2d.world import World, sample_problem
+from tamprl.nodes import ExplorationNode, PriorityQueue, WeightStore
+from tamprl.objectives import TaskImitationLoss
+from tamprl.train import load_policy
+
+CKPT = "assets/checkpoints/pickplace2d-2obj-nofeedback.pt"
+
+
+def test_monitor_reads_pre_and_postconditions_off_the_state():
+    dom = PickPlace2DDomain()
+    world = sample_problem(2, 5).world
+    assert dom.preconditions_hold(world, "(moveto-and-grasp can0)")
+    assert not dom.preconditions_hold(world, "(transfer can0 targ1)")  # not holding it
+    assert not dom.preconditions_hold(world, "(place-and-retreat can0 targ1)")
+    assert not dom.postconditions_hold(world, "(moveto-and-grasp can0)")
+    held = world.copy()
+    held.held = 0
+    assert dom.postconditions_hold(held, "(moveto-and-grasp can0)")
+    assert dom.preconditions_hold(held, "(transfer can0 targ1)")
+    assert not dom.preconditions_hold(held, "(moveto-and-grasp can1)")  # the gripper is full
+    # carried over targ1: the transfer is done, the place may start
+    over = held.copy()
+    over.obj_pos[0] = geo.TARGETS[1]
+    over.robot[:2] = geo.TARGETS[1] - geo.GRASP_OFFSET * np.array([np.cos(over.robot[2]), np.sin(over.robot[2])])
+    assert dom.postconditions_hold(over, "(transfer can0 targ1)")
+    assert dom.preconditions_hold(over, "(place-and-retreat can0 targ1)")
+    assert not dom.postconditions_hold(held, "(transfer can0 targ1)")
+    # a target taken by the other object cannot be transferred to
+    blocked = held.copy()
+    blocked.obj_pos[1] = geo.TARGETS[1]
+    assert not dom.preconditions_hold(blocked, "(transfer can0 targ1)")
+
+
+def test_action_names_round_trip():
+    for a in ("(moveto-and-grasp can1)", "(transfer can0 targ7)", "(place-and-retreat can1 targ0)"):
+        assert features.action_name(*features.label(a)) == a
+
+
+@pytest.fixture()
+def node_with(tmp_path):
+    def make(policy_edit=None, **overrides):
+        policy, recipe = load_policy(CKPT)
+        recipe.feedback.task_after = 1
+        for k, v in overrides.items():
+            setattr(recipe.exploration, k, v)
+        if policy_edit is not None:
+            policy_edit(policy)
+        weights = WeightStore()
+        weights.publish(policy.state_dict())
+        q, neg = PriorityQueue(), B.make_buffer(10_000)
+        return ExplorationNode(recipe, q, neg, weights, seed=0), q, neg
+
+    return make
+
+
+def _always_place(policy):
+    """π_hi's type head forced to say place-and-retreat, whatever it sees."""
+    with torch.no_grad():
+        last = policy.task_policy.trunk[-1]
+        last.bias[features.SCHEMA_INDEX["place-and-retreat"]] += 100.0
+
+
+def test_invalid_proposals_become_negatives_and_a_request_from_the_current_state(node_with):
+    node, q, neg = node_with(_always_place, max_candidates=5)
+    problem = sample_problem(2, 11)
+    out = node.explore(node.policy(), problem)
+    # place is never valid from the start; the sampled alternatives are drawn from the
+    # same (place-heavy) logits at a growing temperature until one is valid or 5 failed
+    assert node.stats["precondition"] >= 1 and out["negatives"] >= 1
+    rows = neg[: len(neg)]  # in the order they were written
+    assert rows["negative"].all()
+    assert rows[keys.TASK][0] == features.SCHEMA_INDEX["place-and-retreat"]
+    start = torch.tensor(problem.world.robot[:2], dtype=torch.float32)
+    assert torch.allclose(rows[keys.OBSERVATION][0, :2], start, atol=1e-4)  # rejected at the start state
+    req = q.pop()
+    assert req.origin == "explore" and req.world.held is None
+    assert np.allclose(req.world.obj_pos, problem.world.obj_pos, atol=1e-3)
+    assert req.problem.goal == problem.goal
+
+
+def test_a_good_policy_rolls_out_under_the_monitor(node_with):
+    node, q, neg = node_with()
+    results = [node.explore(node.policy(), sample_problem(2, 100 + i)) for i in range(4)]
+    assert sum(r["success"] for r in results) >= 3  # the shipped 2-object policy is ~96% on its own
+    assert node.stats["episodes"] == 4
+    # every request carries a state to plan from and the episode's goal
+    while q.size():
+        r = q.pop()
+        assert r.origin == "explore" and isinstance(r.world, World) and r.problem.goal
+
+
+def test_negative_rows_push_the_likelihood_down(node_with):
+    node, _, neg = node_with(_always_place, max_candidates=3)
+    node.explore(node.policy(), sample_problem(2, 12))
+    policy, _ = load_policy(CKPT)
+    _always_place(policy)
+    loss = TaskImitationLoss(policy.task_policy)
+    batch = neg[: len(neg)]
+    before = loss(batch)["loss_task"]
+    opt = torch.optim.Adam(policy.task_policy.parameters(), lr=1e-2)
+    for _ in range(30):
+        out = loss(batch)
+        opt.zero_grad()
+        out["loss_task"].backward()
+        opt.step()
+    assert out["loss_task"] < before  # -log(1 - p(rejected action)) falls

@@ -1,0 +1,132 @@
+"""The 2D results (paper 4.1, table 1): evaluate checkpoints on held-out problems, print
+the table beside the paper's numbers and draw success against wall-clock time.
+
+    python tools/results_2d.py assets/checkpoints/pickplace2d-1obj.pt RUN_DIR/checkpoint.pt ... \
+        [--episodes 200] [--seed 2000000] [--out docs/results_2d]
+
+Each argument is a checkpoint (a run's ``checkpoint.pt`` or a shipped one); its label is
+its recipe's condition (``no-feedback``, ``motion-feedback``, ``task-feedback``,
+``tamp-feedback``, ``flat-IL``, ``PPO``) or ``LABEL=PATH``. Writes ``OUT.md`` (the
+table), ``OUT.json`` (every figure) and ``OUT.png`` (success vs time from each
+checkpoint's training history). Evaluation rolls the bare policy: no planner, no monitor.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+# Paper table 1 (state observations): (success %, distance reduced %) per object count.
+PAPER = {
+    "PPO": {1: (12, 33), 2: (0, 10)},
+    "HIRO": {1: (1, 13)},
+    "flat-IL": {1: (21, 55), 2: (1.5, 51)},
+    "no-feedback": {5: (80, 97)},
+    "tamp-feedback": {1: (99.7, 99), 2: (98.7, 99), 5: (88, 97)},
+}
+ORDER = ["PPO", "flat-IL", "no-feedback", "task-feedback", "motion-feedback", "tamp-feedback"]
+
+
+def condition(recipe) -> str:
+    """The paper's name for what a recipe trains."""
+    if getattr(recipe, "algorithm", "imitation") == "ppo":
+        return "PPO"
+    if recipe.policy.kind == "flat":
+        return "flat-IL"
+    f = recipe.feedback
+    return {(False, False): "no-feedback", (True, False): "motion-feedback", (False, True): "task-feedback",
+            (True, True): "tamp-feedback"}[(bool(f.motion), bool(f.task))]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("checkpoints", nargs="+", help="PATH or LABEL=PATH")
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=2_000_000, help="first held-out problem seed")
+    ap.add_argument("--out", default="docs/results_2d")
+    args = ap.parse_args()
+    warnings.filterwarnings("ignore")
+    import torch
+
+    torch.set_num_threads(1)
+    from tamprl.train import evaluate, load_policy
+
+    rows = []
+    for spec in args.checkpoints:
+        label, _, path = spec.rpartition("=") if "=" in spec else ("", "", spec)
+        policy, recipe = load_policy(path)
+        label = label or condition(recipe)
+        t = time.perf_counter()
+        ev = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=True)
+        state = torch.load(path, weights_only=False)
+        history = state.get("history", [])
+        rows.append({
+            "label": label, "checkpoint": path, "objects": recipe.objects, **ev.to_dict(),
+            "train_min": round(state.get("elapsed", 0.0) / 60.0, 1),
+            "curve": [(h["wall_s"] / 60.0, h["success_rate"]) for h in history if "success_rate" in h],
+            "eval_s": round(time.perf_counter() - t, 1),
+        })
+        print(f"{label:<16} {recipe.objects} obj  success {100 * ev.success_rate:5.1f}%  "
+              f"distance reduced {ev.distance_reduced:5.1f}%  ({path})", flush=True)
+
+    counts = sorted({r["objects"] for r in rows})
+    labels = sorted({r["label"] for r in rows} | {k for k in PAPER if any(n in PAPER[k] for n in counts)},
+                    key=lambda x: ORDER.index(x) if x in ORDER else len(ORDER))
+    head = "| method | " + " | ".join(f"{n} obj: succ. (paper) | dist. (paper) | train min" for n in counts) + " |"
+    lines = [f"Held-out problems: {args.episodes} per cell, seeds {args.seed}..", "",
+             head, "|" + "---|" * (1 + 3 * len(counts))]
+    for lab in labels:
+        cells = []
+        for n in counts:
+            mine = next((r for r in rows if r["label"] == lab and r["objects"] == n), None)
+            paper = PAPER.get(lab, {}).get(n)
+            ps, pd = (f"{paper[0]:g}%", f"{paper[1]:g}%") if paper else ("n/a", "n/a")
+            if mine:
+                cells += [f"{100 * mine['success_rate']:.1f}% ({ps})", f"{mine['distance_reduced']:.1f}% ({pd})",
+                          f"{mine['train_min']:g}"]
+            else:
+                cells += [f"- ({ps})", f"- ({pd})", "-"]
+        lines.append(f"| {lab} | " + " | ".join(cells) + " |")
+    table = "\n".join(lines)
+    print(table)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".md").write_text(table + "\n")
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
+    _plot(rows, counts, out.with_suffix(".png"))
+    print(f"wrote {out.with_suffix('.md')}, {out.with_suffix('.json')}, {out.with_suffix('.png')}")
+
+
+def _plot(rows, counts, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(counts), figsize=(4.2 * len(counts), 3.4), squeeze=False)
+    for ax, n in zip(axes[0], counts):
+        for r in rows:
+            if r["objects"] == n and r["curve"]:
+                t, s = zip(*r["curve"])
+                ax.plot(t, [100 * v for v in s], "o-", ms=3, label=f"{r['label']} ({100 * r['success_rate']:.1f}%)")
+        ax.set_title(f"{n} object{'s' if n > 1 else ''}", fontsize=9)
+        ax.set_xlabel("wall-clock minutes (2 cores)")
+        ax.set_ylabel("validation success %")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, title="held-out success", title_fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
