@@ -160,6 +160,8 @@ def _eval_main(argv: list[str]) -> int:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1_000_000, help="first held-out problem seed")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--goal-sizes", default="", metavar="K[,K...]",
+                        help="goals naming only K of the objects (generalization to goal sizes held out of training)")
     args = parser.parse_args(argv)
     from tamprl.train import evaluate, load_policy
 
@@ -168,8 +170,18 @@ def _eval_main(argv: list[str]) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"tamprl eval: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json)
-    out = {"checkpoint": args.checkpoint, "objects": recipe.objects, "policy": recipe.policy.kind, **res.to_dict()}
+    try:
+        sizes = tuple(int(k) for k in args.goal_sizes.split(",") if k.strip())
+    except ValueError:
+        print(f"tamprl eval: --goal-sizes: not a list of integers: {args.goal_sizes!r}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if any(not 1 <= k <= recipe.objects for k in sizes):
+        print(f"tamprl eval: --goal-sizes {args.goal_sizes}: {args.checkpoint} has {recipe.objects} objects",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, goal_sizes=sizes)
+    out = {"checkpoint": args.checkpoint, "objects": recipe.objects, "policy": recipe.policy.kind,
+           "goal_sizes": list(sizes) or None, **res.to_dict()}
     if args.json:  # strict JSON: no NaN (mean_length when nothing succeeded)
         print(json.dumps({k: (None if isinstance(v, float) and v != v else v) for k, v in out.items()}))
     else:

@@ -20,6 +20,9 @@ class EnvConfig:
     pixels: bool = False  # add an RGB frame of the top camera to every observation (OSMesa offscreen)
     pixel_size: int = 80
     reward: str = "progress"  # or "shaped": the RL baselines' dense reward (see PickPlace2DEnv)
+    # Goals that name only this many of the objects, drawn per problem (empty: all).
+    # Training on [1, 2, 4] and evaluating on [3] is the paper's held-out-goal test.
+    goal_sizes: list[int] = field(default_factory=list)
 
 
 @dataclass
@@ -53,6 +56,7 @@ class TrainConfig:
 class EvalConfig:
     episodes: int = 20
     seed: int = 1_000_000  # held-out problem seeds start here; training seeds never reach it
+    goal_sizes: list[int] = field(default_factory=list)  # validation goal sizes (empty: env.goal_sizes)
 
 
 @dataclass
@@ -273,6 +277,9 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if (recipe.train.algorithm == "ppo") != (recipe.policy.kind == "gaussian"):
         raise RecipeError(f"{path}: train.algorithm 'ppo' goes with policy.kind 'gaussian' (and only it); "
                           f"got {recipe.train.algorithm!r} with {recipe.policy.kind!r}")
+    for key, sizes in (("env.goal_sizes", recipe.env.goal_sizes), ("eval.goal_sizes", recipe.eval.goal_sizes)):
+        if any(not 1 <= k <= recipe.objects for k in sizes):
+            raise RecipeError(f"{path}: {key} must lie in 1..objects ({recipe.objects}), got {sizes}")
     if recipe.env.reward not in ("progress", "shaped"):
         raise RecipeError(f"{path}: env.reward must be 'progress' or 'shaped', got {recipe.env.reward!r}")
     return recipe

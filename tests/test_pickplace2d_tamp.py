@@ -134,3 +134,22 @@ def test_unsolvable_goal_is_reported(solver):
     sol = solver.solve(prob, seed=0)
     assert not sol.solved
     assert "task planner" in sol.reason
+
+
+def test_goals_that_name_only_some_objects_plan_and_execute():
+    """The held-out-goal-size test (paper 4.2): a 3-object world whose goal names 2."""
+    from tamprl.domains.pickplace2d.env import PickPlace2DEnv, decode_goal, encode_goal
+
+    full = sample_problem(3, 21)
+    part = sample_problem(3, 21, goal_sizes=(2,))
+    assert len(part.goal) == 2 and set(part.goal.items()) <= set(full.goal.items())
+    assert np.allclose(part.world.obj_pos, full.world.obj_pos)  # the same scene, a smaller goal
+    assert decode_goal(encode_goal(part.goal, 3), 3) == part.goal
+    sol = make_solver("pickplace2d").solve(part, seed=0)
+    assert sol.solved and len(sol.steps) == 6  # two objects moved, the third left alone
+    assert execute_plan(part, sol.steps).success
+    env = PickPlace2DEnv(3, goal_sizes=(1,))
+    env.reset()
+    assert len(env.problem.goal) == 1
+    with pytest.raises(ValueError, match="goal sizes"):
+        sample_problem(2, 0, goal_sizes=(3,))

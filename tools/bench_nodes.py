@@ -1,6 +1,6 @@
 """Benchmark supervision throughput of the node runtimes: refined-and-executed plans
 per minute with 1 and 2 motion nodes (Ray actors), training off so that only
-planning, refinement and execution compete for the cores.
+planning, refinement and execution compete for the cores (no exploration nodes).
 
     python tools/bench_nodes.py --objects 2 --minutes 1.5 --motion-nodes 1,2 [--runtime ray|inline]
 """
@@ -20,7 +20,7 @@ def run(runtime: str, objects: int, motion_nodes: int, minutes: float) -> dict:
         out = Path(tmp) / "run"
         args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke-ray.yaml", "--out", str(out), "--quiet",
                 f"runtime.kind={runtime}", f"objects={objects}", f"runtime.motion_nodes={motion_nodes}",
-                "runtime.train_steps_per_call=0", "feedback.motion=false", "train.rounds=1",
+                "runtime.train_steps_per_call=0", "feedback.motion=false", "feedback.task=false", "train.rounds=1",
                 f"runtime.round_min={minutes}", "eval.episodes=1", "train.time_budget_min=30"]
         proc = subprocess.run(args, capture_output=True, text=True)
         if proc.returncode != 0:

@@ -1,6 +1,10 @@
-"""Validation success against wall-clock time for several runs, in one PNG.
+"""Validation success against wall-clock time (or refined plans) for several runs, in one PNG.
 
-    python tools/plot_runs.py RUN_DIR[=LABEL] ... --out docs/img/compare.png
+    python tools/plot_runs.py RUN_DIR[=LABEL] ... --out docs/img/compare.png [--x time|plans|both]
+
+``plans`` (the node runtimes' refined plans) is the axis to compare runs that shared
+the machine with other work: training is capped per delivered plan, so success per
+plan does not depend on how busy the cores were.
 """
 
 from __future__ import annotations
@@ -15,28 +19,33 @@ def main() -> None:
     ap.add_argument("runs", nargs="+", help="RUN_DIR or RUN_DIR=label")
     ap.add_argument("--out", required=True)
     ap.add_argument("--title", default="")
+    ap.add_argument("--x", choices=["time", "plans", "both"], default="time")
     args = ap.parse_args()
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.5, 3.8))
-    for spec in args.runs:
-        path, _, label = spec.partition("=")
-        hist_file = Path(path) / "history.json"
-        if not hist_file.exists():
-            raise SystemExit(f"{hist_file}: not found (is {path} a run directory?)")
-        hist = json.loads(hist_file.read_text())
-        ax.plot([h["wall_s"] / 60 for h in hist], [100 * h["success_rate"] for h in hist], "o-", ms=3,
-                label=label or path)
-    ax.set_xlabel("wall-clock minutes")
-    ax.set_ylabel("held-out success % (validation episodes)")
-    ax.set_ylim(-2, 102)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    if args.title:
-        ax.set_title(args.title, fontsize=9)
+    axes_kinds = ["time", "plans"] if args.x == "both" else [args.x]
+    fig, axes = plt.subplots(1, len(axes_kinds), figsize=(6.5 * len(axes_kinds), 3.8), squeeze=False)
+    for ax, kind in zip(axes[0], axes_kinds):
+        for spec in args.runs:
+            path, _, label = spec.partition("=")
+            hist_file = Path(path) / "history.json"
+            if not hist_file.exists():
+                raise SystemExit(f"{hist_file}: not found (is {path} a run directory?)")
+            hist = json.loads(hist_file.read_text())
+            if kind == "plans" and any("refined_plans" not in h for h in hist):
+                raise SystemExit(f"{hist_file}: no refined_plans (a rounds-runtime run); use --x time")
+            x = [h["wall_s"] / 60 for h in hist] if kind == "time" else [h["refined_plans"] for h in hist]
+            ax.plot(x, [100 * h["success_rate"] for h in hist], "o-", ms=3, label=label or path)
+        ax.set_xlabel("wall-clock minutes" if kind == "time" else "refined plans (supervision delivered)")
+        ax.set_ylabel("held-out success % (validation episodes)")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+        if args.title:
+            ax.set_title(args.title, fontsize=9)
     fig.tight_layout()
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)

@@ -72,7 +72,7 @@ class ExplorationNode:
             return {"waiting": 1}
         from tamprl.domains.pickplace2d.world import sample_problem
 
-        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)))
+        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)), self.recipe.env.goal_sizes)
         return self.explore(policy, problem)
 
     # -- algorithm 3 --

@@ -80,12 +80,12 @@ class TaskActor:
     def __init__(self, recipe, q_task, q_motion, seed: int, name: str, run_dir=None):
         self.node = TaskNode(recipe.domain, recipe.objects, RemoteQueue(q_task), RemoteQueue(q_motion), seed,
                              recipe.runtime.sample_prob, run_log=_run_log(run_dir), name=name,
-                             max_pending=2 * recipe.runtime.motion_nodes)
+                             max_pending=2 * recipe.runtime.motion_nodes, goal_sizes=recipe.env.goal_sizes)
 
     def step(self) -> dict:
         out = self.node.step()
         if out.get("waiting"):
-            time.sleep(0.05)
+            time.sleep(WAIT_S)  # Q_motion is full: each poll is a Ray call to the queue actor
         return out
 
 
@@ -109,6 +109,8 @@ class MotionActor:
     def step(self):
         """(what the node did, {buffer name: rows})."""
         out = self.node.step()
+        if out.get("idle"):
+            time.sleep(WAIT_S / 4)  # Q_motion is empty; the task nodes are planning
         stats = {k: self.node.stats[k] for k in ("actions", "warm_actions", "sco_iterations", "refine_s")}
         return {**out, "node_stats": stats}, _take(self.out)
 
@@ -168,7 +170,7 @@ class TrainingActor:
         out = self.node.step()
         published = self.weights.get() if "published" in out else None
         if out.get("waiting"):
-            time.sleep(0.02)
+            time.sleep(WAIT_S / 2)
         return {**out, "steps": self.node.steps}, published, len(self.trainer.motion_buffer)
 
     def end_round(self, stats: dict, elapsed: float) -> dict:
@@ -180,6 +182,9 @@ class TrainingActor:
 
 
 CONSOLE_EVERY_S = 5.0
+# How long a node that found nothing to do waits before its next step: at 0.05 s the
+# queue actors answered ~20 polls a second each and took a fifth of a core apiece.
+WAIT_S = 0.2
 TASK_CPUS = 0.25  # FF takes milliseconds; a task node mostly waits for Q_motion to drain
 MOTION_CPUS = 1.0
 EXPLORE_CPUS = 0.5  # rollouts of a small policy; it waits for weights at first
@@ -304,8 +309,6 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                     counts["refine_failures"] += result.get("failed", 0)
                     node_stats[i] = result["node_stats"]  # running totals (reset if the actor restarted)
                     bar.update(result.get("refined", 0))
-                    if result.get("idle"):
-                        time.sleep(0.01)
                 elif kind == "explore":
                     if out.get("negatives"):
                         seq += 1

@@ -50,9 +50,11 @@ def encode_goal(goal: dict[str, str], n_objects: int) -> np.ndarray:
 
 
 def decode_goal(goal: np.ndarray, n_objects: int) -> dict[str, str]:
+    """Object -> target; an object whose one-hot is all zero has no target in this goal."""
     g = np.asarray(goal).reshape(n_objects, geo.N_TARGETS + 2)
     targs = target_names()
-    return {f"can{i}": targs[int(np.argmax(g[i, : geo.N_TARGETS]))] for i in range(n_objects)}
+    return {f"can{i}": targs[int(np.argmax(g[i, : geo.N_TARGETS]))] for i in range(n_objects)
+            if g[i, : geo.N_TARGETS].max() > 0.5}
 
 
 def decode_world(obs: np.ndarray, n_objects: int) -> World:
@@ -72,7 +74,7 @@ class PickPlace2DEnv(EnvBase):
     uint8 HWC) rendered offscreen by MuJoCo; see :mod:`tamprl.rendering`."""
 
     def __init__(self, n_objects: int = 1, max_steps: int | None = None, seed: int = 0, device="cpu",
-                 pixels: bool = False, pixel_size: int = 80, reward: str = "progress"):
+                 pixels: bool = False, pixel_size: int = 80, reward: str = "progress", goal_sizes=()):
         """``reward``: "progress", how much closer the objects got to their targets; or
         "shaped" (the RL baselines' dense reward), that plus how much closer the grasp
         point got to the nearest misplaced object while the gripper is empty, plus
@@ -80,6 +82,7 @@ class PickPlace2DEnv(EnvBase):
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
         self.reward_mode = reward
+        self.goal_sizes = tuple(goal_sizes)  # see sample_problem; empty: every object has a target
         check_object_count(n_objects)
         super().__init__(device=device, batch_size=torch.Size([]))
         self.n_objects = n_objects
@@ -125,7 +128,7 @@ class PickPlace2DEnv(EnvBase):
             seed = s if s >= 0 else None
         if seed is None:
             seed = int(self._rng.integers(0, 2**31 - 1))
-        self.reset_to(sample_problem(self.n_objects, seed))
+        self.reset_to(sample_problem(self.n_objects, seed, self.goal_sizes))
         return self._observe(reward=None)
 
     def reset_problem(self, problem: PickPlaceProblem) -> TensorDictBase:

@@ -65,8 +65,10 @@ def goal_progress(observation: torch.Tensor, goal: torch.Tensor, n_objects: int)
     units. π_hi must tell "on the target" from "5 cm short" to switch from transfer to
     place; in the raw (scaled) coordinates that difference is lost in the noise."""
     objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
-    targets = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))[..., geo.N_TARGETS :]
-    disp = targets - objs
+    g = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))
+    targets = g[..., geo.N_TARGETS :]
+    has_goal = g[..., : geo.N_TARGETS].sum(-1, keepdim=True)  # 0 for an object the goal leaves out
+    disp = (targets - objs) * has_goal
     dist = torch.sqrt((disp * disp).sum(-1, keepdim=True) + 1e-8)
     return torch.cat([disp, dist], dim=-1).flatten(-2)
 

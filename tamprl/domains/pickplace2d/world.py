@@ -119,8 +119,12 @@ def goal_satisfied(obj_pos: np.ndarray, goal: dict[str, str]) -> bool:
     return True
 
 
-def sample_problem(n_objects: int, seed: int) -> PickPlaceProblem:
-    """Objects in x in [-7, 7), y in [-6, 0), at least 2 apart; distinct random targets."""
+def sample_problem(n_objects: int, seed: int, goal_sizes=()) -> PickPlaceProblem:
+    """Objects in x in [-7, 7), y in [-6, 0), at least 2 apart; distinct random targets.
+
+    ``goal_sizes`` (e.g. ``(1, 2, 4)``): the goal names only that many of the objects,
+    the size drawn from the list (the paper's generalization test holds some sizes out
+    of training); the others are obstacles. Empty: every object has a target."""
     check_object_count(n_objects)
     rng = np.random.default_rng(seed)
     pos: list[np.ndarray] = []
@@ -136,4 +140,11 @@ def sample_problem(n_objects: int, seed: int) -> PickPlaceProblem:
     robot = np.array([robot_xy[0], robot_xy[1], np.pi / 2])
     picks = rng.choice(geo.N_TARGETS, size=n_objects, replace=False)
     goal = {o: target_names()[j] for o, j in zip(object_names(n_objects), picks)}
+    if len(goal_sizes):
+        sizes = [int(k) for k in goal_sizes]
+        if not all(1 <= k <= n_objects for k in sizes):
+            raise ValueError(f"goal sizes must lie in 1..{n_objects}, got {sizes}")
+        k = int(rng.choice(sizes))
+        keep = sorted(int(i) for i in rng.choice(n_objects, size=k, replace=False))
+        goal = {f"can{i}": goal[f"can{i}"] for i in keep}
     return PickPlaceProblem(World(robot, obj_pos), goal, seed)
