@@ -162,6 +162,8 @@ def _eval_main(argv: list[str]) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--goal-sizes", default="", metavar="K[,K...]",
                         help="goals naming only K of the objects (generalization to goal sizes held out of training)")
+    parser.add_argument("--targets", default="row", metavar="LAYOUT",
+                        help="target layout: row (training) or edges (the moved-targets generalization test)")
     args = parser.parse_args(argv)
     from tamprl.train import evaluate, load_policy
 
@@ -179,9 +181,15 @@ def _eval_main(argv: list[str]) -> int:
         print(f"tamprl eval: --goal-sizes {args.goal_sizes}: {args.checkpoint} has {recipe.objects} objects",
               file=sys.stderr)
         return EXIT_BAD_INPUT
-    res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, goal_sizes=sizes)
+    from tamprl.domains.pickplace2d.geometry import TARGET_LAYOUTS
+
+    if args.targets not in TARGET_LAYOUTS:
+        print(f"tamprl eval: --targets {args.targets!r}: known layouts are {', '.join(TARGET_LAYOUTS)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, goal_sizes=sizes,
+                   targets=args.targets)
     out = {"checkpoint": args.checkpoint, "objects": recipe.objects, "policy": recipe.policy.kind,
-           "goal_sizes": list(sizes) or None, **res.to_dict()}
+           "goal_sizes": list(sizes) or None, "targets": args.targets, **res.to_dict()}
     if args.json:  # strict JSON: no NaN (mean_length when nothing succeeded)
         print(json.dumps({k: (None if isinstance(v, float) and v != v else v) for k, v in out.items()}))
     else:

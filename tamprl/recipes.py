@@ -23,6 +23,7 @@ class EnvConfig:
     # Goals that name only this many of the objects, drawn per problem (empty: all).
     # Training on [1, 2, 4] and evaluating on [3] is the paper's held-out-goal test.
     goal_sizes: list[int] = field(default_factory=list)
+    targets: str = "row"  # target layout (geometry.TARGET_LAYOUTS); "edges" is the moved-targets test
 
 
 @dataclass
@@ -280,6 +281,10 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     for key, sizes in (("env.goal_sizes", recipe.env.goal_sizes), ("eval.goal_sizes", recipe.eval.goal_sizes)):
         if any(not 1 <= k <= recipe.objects for k in sizes):
             raise RecipeError(f"{path}: {key} must lie in 1..objects ({recipe.objects}), got {sizes}")
+    from tamprl.domains.pickplace2d.geometry import TARGET_LAYOUTS
+
+    if recipe.env.targets not in TARGET_LAYOUTS:
+        raise RecipeError(f"{path}: env.targets must be one of {', '.join(TARGET_LAYOUTS)}, got {recipe.env.targets!r}")
     if recipe.env.reward not in ("progress", "shaped"):
         raise RecipeError(f"{path}: env.reward must be 'progress' or 'shaped', got {recipe.env.reward!r}")
     return recipe

@@ -52,7 +52,7 @@ def build_policy(recipe: Recipe):
         tuple(recipe.policy.task_hidden),
         goal_features=lambda o, g: features.task_features(o, g, n), goal_features_dim=features.task_features_dim(n),
     )
-    attention = AttentionModule(lambda o, t, p: features.attention(o, t, p, n))
+    attention = AttentionModule(lambda o, t, p, g: features.attention(o, t, p, n, g))
     motion = MotionPolicy(
         obs_dim(n), geo.LIDAR_BEAMS, features.ATTENTION_DIM, 4, len(features.SCHEMA_NAMES),
         tuple(recipe.policy.motion_hidden),
@@ -99,11 +99,13 @@ class EvalResult:
 @torch.no_grad()
 def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = False, pixels: bool = False,
              pixel_size: int = 80, run_log=None, log_rollouts: int = 3, weights_version: int = 0,
-             goal_sizes=()) -> EvalResult:
+             goal_sizes=(), targets: str = "row") -> EvalResult:
     """Roll the learned policy out on problems seeded seed, seed+1, ...: no planner.
     The first ``log_rollouts`` episodes go to ``run_log`` (robot path, outcome).
-    ``goal_sizes``: goals that name only some objects (see ``sample_problem``)."""
-    env = PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, goal_sizes=goal_sizes)
+    ``goal_sizes``: goals that name only some objects; ``targets``: the target layout
+    (see ``sample_problem``: the generalization tests)."""
+    env = PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, goal_sizes=goal_sizes,
+                         targets=targets)
     succ, reduced, lengths = 0, [], []
     for i in tqdm(range(episodes), desc="eval", leave=False, disable=not progress):
         td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed + i])))
@@ -230,7 +232,7 @@ class Trainer:
             self._collector = SupervisionCollector(
                 r.domain, r.objects, r.seed * 100_003 + self.round, workers=r.collect.workers,
                 action_noise=r.collect.action_noise, pixels=r.env.pixels, pixel_size=r.env.pixel_size,
-                run_dir=self.run_dir, goal_sizes=r.env.goal_sizes,
+                run_dir=self.run_dir, goal_sizes=r.env.goal_sizes, targets=r.env.targets,
             )
         stats = self._collector.collect(r.collect.episodes_per_round, self.task_buffer, self.motion_buffer,
                                         desc=f"round {self.round + 1}: expert episodes", progress=self.progress)
@@ -311,7 +313,8 @@ class Trainer:
         process's (the Ray training actor)."""
         r = self.recipe
         ev = evaluate(self.eval_policy, r.objects, r.eval.episodes, r.eval.seed, run_log=self.run_log,
-                      weights_version=self.round + 1, goal_sizes=r.eval.goal_sizes or r.env.goal_sizes)
+                      weights_version=self.round + 1, goal_sizes=r.eval.goal_sizes or r.env.goal_sizes,
+                      targets=r.env.targets)
         self.round += 1
         self.elapsed = elapsed if elapsed is not None else time.perf_counter() - start
         evd = {("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}

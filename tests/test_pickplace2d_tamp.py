@@ -153,3 +153,36 @@ def test_goals_that_name_only_some_objects_plan_and_execute():
     assert len(env.problem.goal) == 1
     with pytest.raises(ValueError, match="goal sizes"):
         sample_problem(2, 0, goal_sizes=(3,))
+
+
+def test_moved_targets_plan_execute_and_reach_the_policy_inputs():
+    """The moved-targets test (paper 4.1): the same scene with targets at the edges."""
+    import torch
+
+    from tamprl.domains.pickplace2d import features
+    from tamprl.domains.pickplace2d.env import PickPlace2DEnv, encode_goal
+
+    row, edges = sample_problem(2, 31), sample_problem(2, 31, targets="edges")
+    assert np.allclose(row.world.obj_pos, edges.world.obj_pos) and row.goal == edges.goal
+    assert np.allclose(edges.world.targets, geo.TARGET_LAYOUTS["edges"])
+    sol = make_solver("pickplace2d").solve(edges, seed=0)
+    assert sol.solved and execute_plan(edges, sol.steps).success
+    assert not execute_plan(row, sol.steps).success  # the plan went to the moved targets
+    # π_lo's attention reads the target from the goal vector: unchanged for the training
+    # layout, following the targets when they move
+    obs = torch.zeros(5 + 3 * 2)
+    obs[2] = 1.0  # robot and objects at the origin, heading +x: the robot frame is the world frame
+    task, params = torch.tensor(features.SCHEMA_INDEX["transfer"]), torch.tensor([0, int(row.goal["can0"][4:])])
+    for problem in (row, edges):
+        goal = torch.from_numpy(encode_goal(problem.goal, 2, problem.world.targets))
+        att = features.attention(obs, task, params, 2, goal)
+        t = problem.world.targets[int(problem.goal["can0"][4:])]
+        assert np.allclose(att[:2].numpy(), t, atol=1e-5)
+    default = features.attention(obs, task, params, 2)
+    goal_row = torch.from_numpy(encode_goal(row.goal, 2, row.world.targets))
+    assert torch.allclose(default, features.attention(obs, task, params, 2, goal_row))
+    env = PickPlace2DEnv(2, targets="edges")
+    env.reset()
+    assert np.allclose(env.problem.world.targets, geo.TARGET_LAYOUTS["edges"])
+    with pytest.raises(ValueError, match="layout"):
+        sample_problem(2, 0, targets="corners")

@@ -2,7 +2,7 @@
 the table beside the paper's numbers and draw success against wall-clock time.
 
     python tools/results_2d.py assets/checkpoints/pickplace2d-1obj.pt RUN_DIR/checkpoint.pt ... \
-        [--episodes 200] [--seed 2000000] [--out docs/results_2d]
+        [--episodes 200] [--seed 2000000] [--out docs/results_2d] [--goal-sizes 3] [--targets edges]
 
 Each argument is a checkpoint (a run's ``checkpoint.pt`` or a shipped one); its label is
 its recipe's condition (``no-feedback``, ``motion-feedback``, ``task-feedback``,
@@ -37,7 +37,7 @@ ORDER = ["PPO", "flat-IL", "no-feedback", "task-feedback", "motion-feedback", "t
 
 def condition(recipe) -> str:
     """The paper's name for what a recipe trains."""
-    if getattr(recipe, "algorithm", "imitation") == "ppo":
+    if recipe.train.algorithm == "ppo":
         return "PPO"
     if recipe.policy.kind == "flat":
         return "flat-IL"
@@ -52,6 +52,9 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--seed", type=int, default=2_000_000, help="first held-out problem seed")
     ap.add_argument("--out", default="docs/results_2d")
+    ap.add_argument("--targets", default="row", help="target layout at test time: row (training) or edges")
+    ap.add_argument("--goal-sizes", default="", metavar="K[,K...]",
+                    help="evaluate on goals naming only K objects (generalization to held-out goal sizes)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
@@ -65,7 +68,9 @@ def main() -> None:
         policy, recipe = load_policy(path)
         label = label or condition(recipe)
         t = time.perf_counter()
-        ev = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=True)
+        sizes = tuple(int(k) for k in args.goal_sizes.split(",") if k.strip())
+        ev = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=True, goal_sizes=sizes,
+                      targets=args.targets)
         state = torch.load(path, weights_only=False)
         history = state.get("history", [])
         rows.append({
@@ -81,7 +86,8 @@ def main() -> None:
     labels = sorted({r["label"] for r in rows} | {k for k in PAPER if any(n in PAPER[k] for n in counts)},
                     key=lambda x: ORDER.index(x) if x in ORDER else len(ORDER))
     head = "| method | " + " | ".join(f"{n} obj: succ. (paper) | dist. (paper) | train min" for n in counts) + " |"
-    lines = [f"Held-out problems: {args.episodes} per cell, seeds {args.seed}..", "",
+    goals = f"goals naming {args.goal_sizes} objects" if args.goal_sizes else "full goals"
+    lines = [f"Held-out problems: {args.episodes} per cell, seeds {args.seed}.., {goals}, targets {args.targets}.", "",
              head, "|" + "---|" * (1 + 3 * len(counts))]
     for lab in labels:
         cells = []

@@ -20,11 +20,11 @@ from tamprl.data import keys
 
 
 def make_env(n_objects: int, seed: int, pixels: bool = False, pixel_size: int = 80, reward: str = "progress",
-             goal_sizes=()):
+             goal_sizes=(), targets: str = "row"):
     from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 
     return PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, reward=reward,
-                          goal_sizes=goal_sizes)
+                          goal_sizes=goal_sizes, targets=targets)
 
 
 def env_factory(n_objects: int, seed: int, **kwargs):
@@ -60,7 +60,7 @@ class SupervisionCollector:
     worker processes costs seconds, a training round should not pay it every time."""
 
     def __init__(self, domain: str, n_objects: int, seed: int, workers: int = 1, action_noise: float = 0.0,
-                 pixels: bool = False, pixel_size: int = 80, run_dir=None, goal_sizes=()):
+                 pixels: bool = False, pixel_size: int = 80, run_dir=None, goal_sizes=(), targets: str = "row"):
         """``run_dir``: the experts log their plans and trajectories to its event log."""
         from torchrl.collectors import Collector, MultiSyncCollector
 
@@ -69,7 +69,8 @@ class SupervisionCollector:
         self.workers = workers
         steps = STEPS_PER_OBJECT * n_objects
         seeds = [seed * 1_000 + w for w in range(workers)] if workers > 1 else [seed]
-        envs = [partial(make_env, n_objects, s, pixels, pixel_size, goal_sizes=tuple(goal_sizes)) for s in seeds]
+        envs = [partial(make_env, n_objects, s, pixels, pixel_size, goal_sizes=tuple(goal_sizes), targets=targets)
+                for s in seeds]
         experts = [partial(make_expert, domain, n_objects, action_noise, s, run_dir, f"expert-{w}")
                    for w, s in enumerate(seeds)]
         with warnings.catch_warnings():

@@ -72,7 +72,8 @@ class ExplorationNode:
             return {"waiting": 1}
         from tamprl.domains.pickplace2d.world import sample_problem
 
-        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)), self.recipe.env.goal_sizes)
+        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)), self.recipe.env.goal_sizes,
+                                 self.recipe.env.targets)
         return self.explore(policy, problem)
 
     # -- algorithm 3 --
@@ -106,7 +107,8 @@ class ExplorationNode:
         mistakes: set[tuple[int, str, str]] = set()  # (segment, reason, action): one row each
         current: str | None = None
         segment = 0
-        trusted = World.from_sim(env.sim)  # the state of the last action transition
+        layout = problem.world.targets
+        trusted = World.from_sim(env.sim, layout)  # the state of the last action transition
         stuck, success, abandoned = 0, False, False
         path = []  # robot x, y per step, for the run log
 
@@ -128,7 +130,7 @@ class ExplorationNode:
                 requests.append((reason, world.copy()))
 
         for _ in range(env.max_steps):
-            world = World.from_sim(env.sim)
+            world = World.from_sim(env.sim, layout)
             path.append(world.robot[:2].copy())
             logits = task_policy.logits(td)
             heads = task_policy.heads(logits)

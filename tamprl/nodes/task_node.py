@@ -16,7 +16,8 @@ class TaskNode:
     problem distribution); plans with FF; pushes the plan to Q_motion."""
 
     def __init__(self, domain_name: str, n_objects: int, q_task, q_motion, seed: int, sample_prob: float = 0.1,
-                 run_log=None, name: str = "task-0", max_pending: int | None = None, goal_sizes=()):
+                 run_log=None, name: str = "task-0", max_pending: int | None = None, goal_sizes=(),
+                 targets: str = "row"):
         """``max_pending``: plan only while Q_motion holds fewer requests (keeps it fed, not flooded)."""
         from tamprl.domains import get_domain
         from tamprl.task.planners import get_planner
@@ -31,13 +32,13 @@ class TaskNode:
         self.run_log = run_log
         self.name = name
         self.max_pending = max_pending
-        self.goal_sizes = tuple(goal_sizes)
+        self.goal_sizes, self.targets = tuple(goal_sizes), targets
         self.stats = {"plans": 0, "sampled": 0, "from_queue": 0, "unsolvable": 0, "dropped": 0}
 
     def _sample(self) -> TaskRequest:
         from tamprl.domains.pickplace2d.world import sample_problem
 
-        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)), self.goal_sizes)
+        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)), self.goal_sizes, self.targets)
         self.stats["sampled"] += 1
         return TaskRequest(problem, problem.world.copy())
 

@@ -16,16 +16,18 @@ from tamprl.policies.mlp import mlp, scaled
 
 class AttentionModule(TensorDictModuleBase):
     """Hard-coded frame transform for state observations (a learned module for pixels
-    takes this slot later): ``fn(observation, task, task_params) -> attention``."""
+    takes this slot later): ``fn(observation, task, task_params, goal) -> attention``
+    (the goal carries where the targets are)."""
 
-    def __init__(self, fn: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]):
+    def __init__(self, fn: Callable[..., torch.Tensor]):
         super().__init__()
         self.fn = fn
-        self.in_keys = [keys.OBSERVATION, keys.TASK, keys.TASK_PARAMS]
+        self.in_keys = [keys.OBSERVATION, keys.TASK, keys.TASK_PARAMS, keys.GOAL]
         self.out_keys = [keys.ATTENTION]
 
     def forward(self, td):
-        td.set(keys.ATTENTION, self.fn(td.get(keys.OBSERVATION), td.get(keys.TASK), td.get(keys.TASK_PARAMS)))
+        td.set(keys.ATTENTION, self.fn(td.get(keys.OBSERVATION), td.get(keys.TASK), td.get(keys.TASK_PARAMS),
+                                       td.get(keys.GOAL)))
         return td
 
 

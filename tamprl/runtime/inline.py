@@ -13,7 +13,8 @@ def build_nodes(recipe, trainer, q_task, q_motion, weights):
     """The recipe's task, motion and training nodes around shared ports."""
     rt, seed = recipe.runtime, recipe.seed * 100_003 + trainer.round
     task = [TaskNode(recipe.domain, recipe.objects, q_task, q_motion, seed=seed * 101 + i, sample_prob=rt.sample_prob,
-                     run_log=trainer.run_log, name=f"task-{i}", goal_sizes=recipe.env.goal_sizes) for i in range(rt.task_nodes)]
+                     run_log=trainer.run_log, name=f"task-{i}", goal_sizes=recipe.env.goal_sizes,
+                     targets=recipe.env.targets) for i in range(rt.task_nodes)]
     bufs = trainer.buffers
     motion = [MotionNode(recipe, q_task, q_motion, bufs["task"], bufs["motion"], seed=seed * 103 + i,
                          weights=weights, feedback=recipe.feedback.motion, feedback_after=recipe.feedback.motion_after,

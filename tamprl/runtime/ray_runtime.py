@@ -80,7 +80,8 @@ class TaskActor:
     def __init__(self, recipe, q_task, q_motion, seed: int, name: str, run_dir=None):
         self.node = TaskNode(recipe.domain, recipe.objects, RemoteQueue(q_task), RemoteQueue(q_motion), seed,
                              recipe.runtime.sample_prob, run_log=_run_log(run_dir), name=name,
-                             max_pending=2 * recipe.runtime.motion_nodes, goal_sizes=recipe.env.goal_sizes)
+                             max_pending=2 * recipe.runtime.motion_nodes, goal_sizes=recipe.env.goal_sizes,
+                             targets=recipe.env.targets)
 
     def step(self) -> dict:
         out = self.node.step()

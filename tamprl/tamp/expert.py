@@ -74,7 +74,7 @@ class ExpertPolicy(TensorDictModuleBase):
         self._presets[env_index] = list(steps)
 
     def _plan(self, state: _EnvState, obs: np.ndarray, goal: np.ndarray, seed: int, step: int) -> None:
-        world = decode_world(obs, self.n_objects)
+        world = decode_world(obs, self.n_objects, goal)
         problem = PickPlaceProblem(world, decode_goal(goal, self.n_objects), seed)
         t0 = time.perf_counter()
         with warnings.catch_warnings():
@@ -119,7 +119,8 @@ class ExpertPolicy(TensorDictModuleBase):
                         if state.index >= len(state.steps):
                             break
                         s = state.steps[state.index]
-                        state.program = ActionProgram(s.action, s.traj)
+                        # the targets of this problem's layout, read off the goal vector
+                        state.program = ActionProgram(s.action, s.traj, decode_world(obs, self.n_objects, goal).targets)
                     cmd = state.program.command(pose, obj_pos)
             if cmd is not None:
                 return cmd, state
@@ -154,7 +155,7 @@ class ExpertPolicy(TensorDictModuleBase):
             task[b], params[b] = t, p
         task_t = torch.from_numpy(task)
         params_t = torch.from_numpy(params)
-        att = features.attention(torch.from_numpy(obs), task_t, params_t, self.n_objects)
+        att = features.attention(torch.from_numpy(obs), task_t, params_t, self.n_objects, torch.from_numpy(goal))
         shape = tensordict.batch_size
         executed = action
         if self.action_noise > 0:

@@ -14,9 +14,9 @@ from tensordict import TensorDict
 
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
-from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.domain import parse_action
-from tamprl.domains.pickplace2d.env import ACTION_SCALE, PickPlace2DEnv
+from tamprl.domains.pickplace2d.env import ACTION_SCALE, PickPlace2DEnv, encode_goal
+from tamprl.domains.pickplace2d.symbolic import target_names
 from tamprl.domains.pickplace2d.execute import postcondition_holds
 
 class PolicyWarmStart:
@@ -38,17 +38,20 @@ class PolicyWarmStart:
         """(K, 3) robot poses of π_lo executing ``action`` from ``world`` in MuJoCo."""
         name, args = parse_action(action)
         obj = int(args[0][3:])
-        target = geo.TARGETS[int(args[1][4:])] if name == "transfer" else None
+        target = world.targets[int(args[1][4:])] if name == "transfer" else None
         sim = self.env.sim
         sim.reset(world.robot, world.obj_pos, gripper_closed=world.held is not None)
         task, params = features.label(action)
         task_t, params_t = torch.tensor(task), torch.tensor(params)
+        # π_lo's attention reads target positions off a goal: one naming this action's target
+        targ = args[1] if len(args) > 1 else target_names()[0]
+        goal_t = torch.from_numpy(encode_goal({args[0]: targ}, self.n_objects, world.targets))
         poses = [np.asarray(world.robot, dtype=np.float64).copy()]
         for k in range(self.max_steps):
             td = TensorDict({
                 keys.OBSERVATION: torch.from_numpy(self.env.observation_vector()),
                 keys.LIDAR: torch.from_numpy(sim.lidar().astype(np.float32)),
-                keys.TASK: task_t, keys.TASK_PARAMS: params_t,
+                keys.TASK: task_t, keys.TASK_PARAMS: params_t, keys.GOAL: goal_t,
             }, batch_size=[])
             a = self.motion(self.attention(td))[keys.ACTION].numpy().astype(np.float64)
             if name == "moveto-and-grasp" and a[3] > 0:

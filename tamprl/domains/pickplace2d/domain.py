@@ -114,7 +114,7 @@ class PickPlace2DDomain:
             end = np.r_[p - geo.GRASP_OFFSET * h, theta]
             init = np.vstack([self._path(q0, pre, T - 3, rng if jitter else None), _lerp(pre, end, 4)[1:]])
         elif name == "transfer":
-            t = geo.TARGETS[target_names().index(args[1])]
+            t = world.targets[target_names().index(args[1])]
             g0 = world.grasp_point()
             theta = np.arctan2(*(t - g0)[::-1]) if np.linalg.norm(t - g0) > 1e-6 else q0[2]
             if jitter:
@@ -161,7 +161,7 @@ class PickPlace2DDomain:
             body = _bend(resample(head, T - 3, self.path_weights), pre, self.path_weights)
             init = np.vstack([body, _lerp(pre, end, 4)[1:]])
         elif name == "transfer":
-            t = geo.TARGETS[target_names().index(args[1])]
+            t = world.targets[target_names().index(args[1])]
             end = np.r_[t - geo.GRASP_OFFSET * heading(near[2]), near[2]]
             init = _bend(resample(rollout, T, self.path_weights), end, self.path_weights)
         elif name == "place-and-retreat":
@@ -248,7 +248,7 @@ class PickPlace2DDomain:
         obj = world.index(args[0])
         if name == "moveto-and-grasp":
             return world.held == obj
-        target = geo.TARGETS[target_names().index(args[1])]
+        target = world.targets[target_names().index(args[1])]
         if name == "transfer":
             return world.held == obj and postcondition_holds(name, obj, target, world.robot, world.obj_pos)
         return world.held is None and postcondition_holds(name, obj, target, world.robot, world.obj_pos)

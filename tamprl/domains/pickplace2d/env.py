@@ -39,13 +39,14 @@ def goal_dim(n_objects: int) -> int:
     return n_objects * (geo.N_TARGETS + 2)
 
 
-def encode_goal(goal: dict[str, str], n_objects: int) -> np.ndarray:
+def encode_goal(goal: dict[str, str], n_objects: int, targets: np.ndarray = geo.TARGETS) -> np.ndarray:
+    """Per object: its target's one-hot and the target's position (in the problem's layout)."""
     targs = target_names()
     out = np.zeros((n_objects, geo.N_TARGETS + 2), dtype=np.float32)
     for o, t in goal.items():
         i, j = int(o[3:]), targs.index(t)
         out[i, j] = 1.0
-        out[i, geo.N_TARGETS :] = geo.TARGETS[j]
+        out[i, geo.N_TARGETS :] = targets[j]
     return out.ravel()
 
 
@@ -57,13 +58,21 @@ def decode_goal(goal: np.ndarray, n_objects: int) -> dict[str, str]:
             if g[i, : geo.N_TARGETS].max() > 0.5}
 
 
-def decode_world(obs: np.ndarray, n_objects: int) -> World:
-    """Planner state from an observation vector (inverse of the env's encoding)."""
+def decode_world(obs: np.ndarray, n_objects: int, goal: np.ndarray | None = None) -> World:
+    """Planner state from an observation vector (inverse of the env's encoding). The
+    goal vector, when given, supplies the positions of the targets it names (a moved
+    layout); the others keep the default layout's."""
     obs = np.asarray(obs, dtype=np.float64)
     robot = np.array([obs[0], obs[1], np.arctan2(obs[3], obs[2])])
     obj = obs[5 : 5 + 2 * n_objects].reshape(n_objects, 2)
     held = obs[5 + 2 * n_objects : 5 + 3 * n_objects]
-    return World(robot, obj.copy(), int(np.argmax(held)) if held.max() > 0.5 else None)
+    targets = geo.TARGETS.copy()
+    if goal is not None:
+        g = np.asarray(goal, dtype=np.float64).reshape(n_objects, geo.N_TARGETS + 2)
+        for row in g:
+            if row[: geo.N_TARGETS].max() > 0.5:
+                targets[int(np.argmax(row[: geo.N_TARGETS]))] = row[geo.N_TARGETS :]
+    return World(robot, obj.copy(), int(np.argmax(held)) if held.max() > 0.5 else None, targets)
 
 
 class PickPlace2DEnv(EnvBase):
@@ -74,7 +83,8 @@ class PickPlace2DEnv(EnvBase):
     uint8 HWC) rendered offscreen by MuJoCo; see :mod:`tamprl.rendering`."""
 
     def __init__(self, n_objects: int = 1, max_steps: int | None = None, seed: int = 0, device="cpu",
-                 pixels: bool = False, pixel_size: int = 80, reward: str = "progress", goal_sizes=()):
+                 pixels: bool = False, pixel_size: int = 80, reward: str = "progress", goal_sizes=(),
+                 targets: str = "row"):
         """``reward``: "progress", how much closer the objects got to their targets; or
         "shaped" (the RL baselines' dense reward), that plus how much closer the grasp
         point got to the nearest misplaced object while the gripper is empty, plus
@@ -83,6 +93,9 @@ class PickPlace2DEnv(EnvBase):
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
         self.reward_mode = reward
         self.goal_sizes = tuple(goal_sizes)  # see sample_problem; empty: every object has a target
+        if targets not in geo.TARGET_LAYOUTS:
+            raise ValueError(f"targets must be one of {sorted(geo.TARGET_LAYOUTS)}, got {targets!r}")
+        self.targets = targets  # the target layout of sampled problems
         check_object_count(n_objects)
         super().__init__(device=device, batch_size=torch.Size([]))
         self.n_objects = n_objects
@@ -128,7 +141,7 @@ class PickPlace2DEnv(EnvBase):
             seed = s if s >= 0 else None
         if seed is None:
             seed = int(self._rng.integers(0, 2**31 - 1))
-        self.reset_to(sample_problem(self.n_objects, seed, self.goal_sizes))
+        self.reset_to(sample_problem(self.n_objects, seed, self.goal_sizes, self.targets))
         return self._observe(reward=None)
 
     def reset_problem(self, problem: PickPlaceProblem) -> TensorDictBase:
@@ -141,7 +154,8 @@ class PickPlace2DEnv(EnvBase):
         self.problem = problem
         w = problem.world
         self.sim.reset(w.robot, w.obj_pos, gripper_closed=w.held is not None)
-        self._goal_vec = encode_goal(problem.goal, self.n_objects)
+        self.sim.show_targets(w.targets)
+        self._goal_vec = encode_goal(problem.goal, self.n_objects, w.targets)
         self._steps = 0
         self._dist = self._goal_distance()
         self._reach = self._reach_distance()
@@ -158,7 +172,7 @@ class PickPlace2DEnv(EnvBase):
             if reach is not None and self._reach is not None:
                 reward += self._reach - reach
             self._reach = reach
-            if goal_satisfied(self.sim.state()["obj_pos"], self.problem.goal):
+            if goal_satisfied(self.sim.state()["obj_pos"], self.problem.goal, self.problem.world.targets):
                 reward += SUCCESS_BONUS
         return self._observe(reward=reward)
 
@@ -167,7 +181,8 @@ class PickPlace2DEnv(EnvBase):
         targs = target_names()
         obj = self.sim.state()["obj_pos"]
         return float(
-            sum(np.linalg.norm(obj[int(o[3:])] - geo.TARGETS[targs.index(t)]) for o, t in self.problem.goal.items())
+            sum(np.linalg.norm(obj[int(o[3:])] - self.problem.world.targets[targs.index(t)])
+                for o, t in self.problem.goal.items())
         )
 
     def _reach_distance(self) -> float | None:
@@ -179,13 +194,13 @@ class PickPlace2DEnv(EnvBase):
         g = np.array([x + geo.GRASP_OFFSET * np.cos(th), y + geo.GRASP_OFFSET * np.sin(th)])
         targs = target_names()
         off = [st["obj_pos"][int(o[3:])] for o, t in self.problem.goal.items()
-               if np.linalg.norm(st["obj_pos"][int(o[3:])] - geo.TARGETS[targs.index(t)]) > geo.OBJ_RADIUS]
+               if np.linalg.norm(st["obj_pos"][int(o[3:])] - self.problem.world.targets[targs.index(t)]) > geo.OBJ_RADIUS]
         return float(min(np.linalg.norm(p - g) for p in off)) if off else None
 
     def initial_distance(self) -> float:
         return float(
             sum(
-                np.linalg.norm(self.problem.world.obj_pos[int(o[3:])] - geo.TARGETS[target_names().index(t)])
+                np.linalg.norm(self.problem.world.obj_pos[int(o[3:])] - self.problem.world.targets[target_names().index(t)])
                 for o, t in self.problem.goal.items()
             )
         )
@@ -202,7 +217,7 @@ class PickPlace2DEnv(EnvBase):
         ).astype(np.float32)
 
     def _observe(self, reward: float | None) -> TensorDictBase:
-        success = goal_satisfied(self.sim.state()["obj_pos"], self.problem.goal)
+        success = goal_satisfied(self.sim.state()["obj_pos"], self.problem.goal, self.problem.world.targets)
         truncated = (not success) and self._steps >= self.max_steps
         out = {
             keys.OBSERVATION: torch.from_numpy(self.observation_vector()),

@@ -52,14 +52,15 @@ class ActionProgram:
     transfer: track with the gripper closed; place-and-retreat: open, then back off.
     """
 
-    def __init__(self, action: str, traj: np.ndarray):
+    def __init__(self, action: str, traj: np.ndarray, targets: np.ndarray = TARGETS):
+        """``targets``: the problem's target layout (for a transfer's postcondition)."""
         self.action = action
         name, args = parse_action(action)
         self.tol = ARRIVAL_TOL[name]
         # what the postcondition check needs: the object, and for a transfer its target
         self._name = name
         self._obj = int(args[0][3:])
-        self._target = TARGETS[int(args[1][4:])] if name == "transfer" else None
+        self._target = np.asarray(targets)[int(args[1][4:])] if name == "transfer" else None
         self.phases: list[tuple] = []
         if name == "place-and-retreat":
             self.phases.append(("grip", False, GRIPPER_STEPS))
@@ -142,7 +143,7 @@ def execute_plan(problem: PickPlaceProblem, steps, sim: PickPlaceSim | None = No
     n_steps, err = 0, 0.0
     message = ""
     for step in steps:
-        program = ActionProgram(step.action, step.traj)
+        program = ActionProgram(step.action, step.traj, world.targets)
         while (cmd := program.command(_pose(sim), sim.state()["obj_pos"])) is not None:
             sim.step(cmd)
             n_steps += 1
@@ -154,7 +155,7 @@ def execute_plan(problem: PickPlaceProblem, steps, sim: PickPlaceSim | None = No
             if held != int(args[0][3:]):
                 message = message or f"{step.action}: gripper closed on {held!r}, not {args[0]}"
     obj = sim.state()["obj_pos"]
-    ok = goal_satisfied(obj, problem.goal)
+    ok = goal_satisfied(obj, problem.goal, world.targets)
     if not ok and not message:
         message = "goal not reached in simulation"
     return Execution(ok, n_steps, err, obj, "" if ok else message)

@@ -41,16 +41,30 @@ def action_name(task: int, params) -> str:
     return f"({name} {obj} {target_names()[int(params[1])]})"
 
 
-def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int) -> torch.Tensor:
+def target_position(goal: torch.Tensor, targ_i: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """(..., 2): where target ``targ_i`` is, read off the goal vector (which carries the
+    position of every target it assigns), else the default layout's. Reading it from the
+    goal lets a policy follow targets moved at test time (paper 4.1, generalization)."""
+    g = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))
+    onehot, xy = g[..., : geo.N_TARGETS], g[..., geo.N_TARGETS :]
+    mask = torch.gather(onehot, -1, targ_i[..., None, None].expand(*targ_i.shape, n_objects, 1))  # (..., n, 1)
+    from_goal = (mask * xy).sum(-2)
+    known = mask.sum(-2) > 0.5
+    return torch.where(known, from_goal, _TARGETS.to(goal.device)[targ_i])
+
+
+def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int,
+              goal: torch.Tensor | None = None) -> torch.Tensor:
     """(..., ATTENTION_DIM): displacement in the robot frame (x, y), its length, and the
-    heading's cos/sin relative to the displacement direction."""
+    heading's cos/sin relative to the displacement direction. Target positions come from
+    ``goal`` when given (see :func:`target_position`)."""
     robot = observation[..., :2]
     c, s = observation[..., 2], observation[..., 3]
     objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
     obj_i = params[..., 0].clamp(0, n_objects - 1).long()
     targ_i = params[..., 1].clamp(0, geo.N_TARGETS - 1).long()
     obj = torch.gather(objs, -2, obj_i[..., None, None].expand(*obj_i.shape, 1, 2)).squeeze(-2)
-    targ = _TARGETS.to(observation.device)[targ_i]
+    targ = _TARGETS.to(observation.device)[targ_i] if goal is None else target_position(goal, targ_i, n_objects)
     grasp = task == SCHEMA_INDEX["moveto-and-grasp"]
     disp = torch.where(grasp[..., None], obj - robot, targ - obj)
     # into the robot frame

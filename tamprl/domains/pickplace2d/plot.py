@@ -21,7 +21,7 @@ def plot_solution(problem, steps, path: str, final_obj_pos=None, title: str = ""
     x0, x1, y0, y1 = geo.WALL_X0, geo.WALL_X1, geo.WALL_Y0, geo.WALL_Y1
     ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=4, ec="0.3"))
     goal_of = {t: int(o[3:]) for o, t in problem.goal.items()}
-    for j, (name, p) in enumerate(zip(target_names(), geo.TARGETS)):
+    for j, (name, p) in enumerate(zip(target_names(), problem.world.targets)):
         c = COLORS[goal_of[name] % 10] if name in goal_of else "0.8"
         ax.add_patch(plt.Circle(p, geo.OBJ_RADIUS, fill=False, ls="--", ec=c, lw=1.5))
         ax.annotate(name, p + [0, 0.45], ha="center", fontsize=7, color="0.4")

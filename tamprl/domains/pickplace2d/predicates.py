@@ -121,8 +121,8 @@ def _object_pos(world: World, name: str) -> np.ndarray:
     return world.obj_pos[world.index(name)].copy()
 
 
-def _target_pos(name: str) -> np.ndarray:
-    return geo.TARGETS[target_names().index(name)].copy()
+def _target_pos(world: World, name: str) -> np.ndarray:
+    return world.targets[target_names().index(name)].copy()
 
 
 def _at_grasp(world: World, args):
@@ -140,7 +140,7 @@ def _retreated(world: World, args):
 
 
 def _grasp_at_target(world: World, args):
-    return _point_at(geo.GRASP_OFFSET, _target_pos(args[1]), (args[0], args[1]))
+    return _point_at(geo.GRASP_OFFSET, _target_pos(world, args[1]), (args[0], args[1]))
 
 
 def _facing(world: World, args):

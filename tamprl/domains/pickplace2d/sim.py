@@ -116,6 +116,7 @@ class PickPlaceSim:
         self._lidar_adr = np.array(
             [m.sensor_adr[m.sensor(f"lidar{k}").id] for k in range(g.LIDAR_BEAMS)]
         )
+        self._target_geoms = np.array([m.geom(f"target{j}").id for j in range(g.N_TARGETS)])
         lo, hi = m.actuator_ctrlrange[self._u_robot].T
         self._u_lo, self._u_hi = lo.copy(), hi.copy()
         # Sensors are only needed by lidar(): skip them inside the physics substeps.
@@ -123,6 +124,10 @@ class PickPlaceSim:
         self._gripper_closed = False
         self.reset(np.array([0.0, g.ROBOT_START_Y[0], np.pi / 2]),
                    self._default_obj_pos())
+
+    def show_targets(self, targets: np.ndarray) -> None:
+        """Draw the target discs at this layout (they are visual only: no physics, no LIDAR)."""
+        self.model.geom_pos[self._target_geoms, :2] = np.asarray(targets, dtype=np.float64)
 
     def _default_obj_pos(self) -> np.ndarray:
         xs = np.linspace(g.START_X[0], g.START_X[1], self.n_objects + 2)[1:-1]

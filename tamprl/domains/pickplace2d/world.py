@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -21,6 +21,7 @@ class World:
     robot: np.ndarray  # (3,)
     obj_pos: np.ndarray  # (n, 2)
     held: int | None = None
+    targets: np.ndarray = field(default_factory=lambda: geo.TARGETS.copy())  # (8, 2), the problem's layout
 
     @property
     def n_objects(self) -> int:
@@ -38,13 +39,15 @@ class World:
         return pose[:2] + geo.GRASP_OFFSET * heading(pose[2])
 
     def copy(self) -> "World":
-        return replace(self, robot=self.robot.copy(), obj_pos=self.obj_pos.copy())
+        return replace(self, robot=self.robot.copy(), obj_pos=self.obj_pos.copy(), targets=self.targets.copy())
 
     @classmethod
-    def from_sim(cls, sim) -> "World":
-        """The planner's view of a MuJoCo state (a :class:`PickPlaceSim`)."""
+    def from_sim(cls, sim, targets: np.ndarray | None = None) -> "World":
+        """The planner's view of a MuJoCo state (a :class:`PickPlaceSim`); the targets
+        are the problem's (they are not bodies in the simulation)."""
         st = sim.state()
-        return cls(st["robot_pose"].copy(), st["obj_pos"].copy(), sim.held_object())
+        t = geo.TARGETS if targets is None else targets
+        return cls(st["robot_pose"].copy(), st["obj_pos"].copy(), sim.held_object(), np.array(t, dtype=np.float64))
 
     def obstructions(self, clearance: float = geo.ROBOT_RADIUS + geo.OBJ_RADIUS) -> frozenset[str]:
         """(obstructs x o): x's disc cuts the straight corridor the robot body would sweep
@@ -80,12 +83,12 @@ class World:
             facts.add(f"(holding {names[self.held]})")
             g = self.grasp_point()
             for j, t in enumerate(targs):
-                if np.linalg.norm(g - geo.TARGETS[j]) <= geo.OBJ_RADIUS:
+                if np.linalg.norm(g - self.targets[j]) <= geo.OBJ_RADIUS:
                     facts.add(f"(over {names[self.held]} {t})")
         for i, o in enumerate(names):
             if i == self.held:
                 continue
-            d = np.linalg.norm(geo.TARGETS - self.obj_pos[i], axis=1)
+            d = np.linalg.norm(self.targets - self.obj_pos[i], axis=1)
             j = int(np.argmin(d))
             if d[j] <= geo.OBJ_RADIUS:
                 facts.add(f"(at {o} {targs[j]})")
@@ -110,21 +113,25 @@ class PickPlaceProblem:
         return tuple(f"(at {o} {t})" for o, t in sorted(self.goal.items()))
 
 
-def goal_satisfied(obj_pos: np.ndarray, goal: dict[str, str]) -> bool:
+def goal_satisfied(obj_pos: np.ndarray, goal: dict[str, str], targets: np.ndarray = geo.TARGETS) -> bool:
     """Every object within its radius of its target (the paper's success test)."""
     targs = target_names()
     for o, t in goal.items():
-        if np.linalg.norm(obj_pos[int(o[3:])] - geo.TARGETS[targs.index(t)]) > geo.OBJ_RADIUS:
+        if np.linalg.norm(obj_pos[int(o[3:])] - targets[targs.index(t)]) > geo.OBJ_RADIUS:
             return False
     return True
 
 
-def sample_problem(n_objects: int, seed: int, goal_sizes=()) -> PickPlaceProblem:
+def sample_problem(n_objects: int, seed: int, goal_sizes=(), targets: str = "row") -> PickPlaceProblem:
     """Objects in x in [-7, 7), y in [-6, 0), at least 2 apart; distinct random targets.
 
     ``goal_sizes`` (e.g. ``(1, 2, 4)``): the goal names only that many of the objects,
     the size drawn from the list (the paper's generalization test holds some sizes out
-    of training); the others are obstacles. Empty: every object has a target."""
+    of training); the others are obstacles. Empty: every object has a target.
+    ``targets``: the target layout, a key of ``geometry.TARGET_LAYOUTS``; the rest of
+    the problem does not depend on it (same seed, same scene and goal)."""
+    if targets not in geo.TARGET_LAYOUTS:
+        raise ValueError(f"unknown target layout {targets!r}; known: {', '.join(geo.TARGET_LAYOUTS)}")
     check_object_count(n_objects)
     rng = np.random.default_rng(seed)
     pos: list[np.ndarray] = []
@@ -147,4 +154,4 @@ def sample_problem(n_objects: int, seed: int, goal_sizes=()) -> PickPlaceProblem
         k = int(rng.choice(sizes))
         keep = sorted(int(i) for i in rng.choice(n_objects, size=k, replace=False))
         goal = {f"can{i}": goal[f"can{i}"] for i in keep}
-    return PickPlaceProblem(World(robot, obj_pos), goal, seed)
+    return PickPlaceProblem(World(robot, obj_pos, targets=geo.TARGET_LAYOUTS[targets].copy()), goal, seed)
