@@ -186,3 +186,13 @@ def test_moved_targets_plan_execute_and_reach_the_policy_inputs():
     assert np.allclose(env.problem.world.targets, geo.TARGET_LAYOUTS["edges"])
     with pytest.raises(ValueError, match="layout"):
         sample_problem(2, 0, targets="corners")
+
+
+def test_centre_layout_keeps_objects_off_the_targets():
+    for seed in range(20):
+        p = sample_problem(3, seed, targets="centre")
+        d = np.linalg.norm(p.world.obj_pos[:, None, :] - geo.TARGET_LAYOUTS["centre"][None], axis=-1)
+        assert d.min() >= geo.TARGET_START_CLEARANCE
+    from tamprl.recipes import load_recipe
+
+    assert load_recipe("recipes/pickplace2d-2obj-tamp-centre.yaml").env.targets == "centre"

@@ -24,13 +24,20 @@ TARGET_XS = (-6.4, -4.6, -2.8, -1.0, 1.0, 2.8, 4.6, 6.4)
 TARGET_Y = 2.0
 TARGETS = np.array([[x, TARGET_Y] for x in TARGET_XS], dtype=np.float64)
 # Where the 8 targets lie. Training uses "row" (the default, above the objects' start
-# region). "edges" is the paper's moved-targets test (4.1, generalization): every target
-# at the left or right edge of the free space, outside the region seen in training.
+# region). The paper's moved-targets test (4.1, generalization) trains on "centre", a
+# square ring in the middle of the free space (targets in every direction from the
+# objects), and tests on "edges", every target at the left or right edge of the free
+# space, outside the region seen in training.
 _EDGE_YS = (-6.0, -3.5, -1.0, 1.5)
+_RING = [(x, y) for y in (-5.4, -3.0, -0.6) for x in (-2.4, 0.0, 2.4) if (x, y) != (0.0, -3.0)]
 TARGET_LAYOUTS = {
     "row": TARGETS,
+    "centre": np.array(_RING, dtype=np.float64),
     "edges": np.array([[x, y] for x in (-9.3, 9.3) for y in _EDGE_YS], dtype=np.float64),
 }
+# In a layout that overlaps the objects' start region, no object starts this close to a
+# target (two objects on each other's targets would block each other for good).
+TARGET_START_CLEARANCE = 1.0
 
 # Walls: the free space is x in [WALL_X0, WALL_X1], y in [WALL_Y0, WALL_Y1].
 WALL_X0, WALL_X1 = -10.5, 10.5

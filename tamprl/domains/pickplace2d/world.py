@@ -135,9 +135,13 @@ def sample_problem(n_objects: int, seed: int, goal_sizes=(), targets: str = "row
     check_object_count(n_objects)
     rng = np.random.default_rng(seed)
     pos: list[np.ndarray] = []
+    layout = geo.TARGET_LAYOUTS[targets]
+    clear_of = layout if targets == "centre" else np.zeros((0, 2))  # the others lie outside the start region
     while len(pos) < n_objects:
         p = np.array([rng.uniform(*geo.START_X), rng.uniform(*geo.START_Y)])
-        if all(np.linalg.norm(p - q) >= geo.MIN_OBJ_DIST for q in pos):
+        if all(np.linalg.norm(p - q) >= geo.MIN_OBJ_DIST for q in pos) and np.all(
+            np.linalg.norm(clear_of - p, axis=1) >= geo.TARGET_START_CLEARANCE
+        ):
             pos.append(p)
     obj_pos = np.array(pos)
     while True:
