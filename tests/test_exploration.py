@@ -71,7 +71,9 @@ def _always_place(policy):
         last.bias[features.SCHEMA_INDEX["place-and-retreat"]] += 100.0
 
 
-def test_invalid_proposals_become_negatives_and_a_request_from_the_current_state(node_with):
+def test_invalid_proposals_become_negatives_and_a_request_from_the_current_state(node_with, tmp_path):
+    from tamprl.data.inspect import inspect_buffer
+
     node, q, neg = node_with(_always_place, max_candidates=5)
     problem = sample_problem(2, 11)
     out = node.explore(node.policy(), problem)
@@ -87,6 +89,8 @@ def test_invalid_proposals_become_negatives_and_a_request_from_the_current_state
     assert req.origin == "explore" and req.world.held is None
     assert np.allclose(req.world.obj_pos, problem.world.obj_pos, atol=1e-3)
     assert req.problem.goal == problem.goal
+    B.save_buffer(neg, tmp_path / "neg")  # what a run writes to RUN_DIR/buffers/neg
+    assert f"negative examples (actions the execution monitor rejected): {len(neg)}" in inspect_buffer(tmp_path / "neg")
 
 
 def test_a_good_policy_rolls_out_under_the_monitor(node_with):

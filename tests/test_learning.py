@@ -211,7 +211,8 @@ def test_train_cli_overrides_and_bad_recipe(tmp_path):
     assert out.returncode == 2 and "bad.yaml: unknown key trian" in out.stderr
 
 
-@pytest.mark.parametrize("objects,name", [(1, "1obj-nofeedback"), (2, "2obj-nofeedback"), (2, "2obj-motionfeedback")])
+@pytest.mark.parametrize("objects,name", [(1, "1obj-nofeedback"), (2, "2obj-nofeedback"), (2, "2obj-motionfeedback"),
+                                          (2, "2obj-tampfeedback"), (1, "1obj")])
 def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects, name):
     policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-{name}.pt")
     assert recipe.objects == objects and recipe.policy.kind == "hierarchical"

@@ -35,7 +35,9 @@ def inspect_buffer(path: str | Path, rows: int = 3) -> str:
 
         counts = torch.bincount(data[keys.TASK].reshape(-1), minlength=len(SCHEMA_NAMES))
         lines.append("rows per abstract action: " + ", ".join(f"{s} {int(c)}" for s, c in zip(SCHEMA_NAMES, counts)))
-    if keys.PLAN_ID in data.keys():
+    if "negative" in data.keys():  # D_neg: rejected proposals, not plans
+        lines.append(f"negative examples (actions the execution monitor rejected): {int(data['negative'].sum())}")
+    elif keys.PLAN_ID in data.keys():
         ids = data[keys.PLAN_ID].reshape(-1)
         _, per_plan = torch.unique(ids, return_counts=True)
         lines.append(
