@@ -263,6 +263,9 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if len(mix) != 3 or any(m < 0 for m in mix) or mix[0] <= 0:
         raise RecipeError(f"{path}: train.mix must be three shares [base, exploration, negatives] >= 0 "
                           f"with base > 0, got {mix}")
+    if (recipe.feedback.task or recipe.feedback.motion) and recipe.policy.kind != "hierarchical":
+        raise RecipeError(f"{path}: feedback.task and feedback.motion need policy.kind 'hierarchical' "
+                          f"(π_hi's logits, π_lo's rollouts), got policy.kind {recipe.policy.kind!r}")
     if recipe.feedback.task and recipe.runtime.kind == "rounds":
         raise RecipeError(f"{path}: feedback.task needs the node runtime (runtime.kind: inline or ray), "
                           f"got runtime.kind {recipe.runtime.kind!r}")

@@ -165,6 +165,7 @@ class Trainer:
         self.elapsed = 0.0  # wall-clock seconds over all sessions of this run
         self.history: list[dict] = []
         self.episodes_collected = 0
+        self.runtime_state: dict = {}  # what a runtime keeps in the checkpoint (the Ray one: the last row batch)
         self._collector: SupervisionCollector | None = None
         self.run_log = RunLog(self.run_dir)  # events for tamprl export-mcap
         self._maybe_resume()
@@ -196,6 +197,7 @@ class Trainer:
             self.task_opt.load_state_dict(state["task_opt"])
         self.round, self.elapsed, self.history = state["round"], state["elapsed"], state["history"]
         self.episodes_collected = state.get("episodes_collected", 0)
+        self.runtime_state = state.get("runtime_state", {})
         cap, bs = self.recipe.buffers.capacity, self.recipe.train.batch_size
         for name in B.BUFFER_NAMES:
             path = self.run_dir / "buffers" / name
@@ -216,6 +218,7 @@ class Trainer:
             "elapsed": self.elapsed,
             "history": self.history,
             "episodes_collected": self.episodes_collected,
+            "runtime_state": self.runtime_state,
             "domain": self.recipe.domain,
         }
         if self.task_loss is not None:

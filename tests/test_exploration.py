@@ -98,6 +98,7 @@ def test_a_good_policy_rolls_out_under_the_monitor(node_with):
     results = [node.explore(node.policy(), sample_problem(2, 100 + i)) for i in range(4)]
     assert sum(r["success"] for r in results) >= 3  # the shipped 2-object policy is ~96% on its own
     assert node.stats["episodes"] == 4
+    assert node.stats["negatives"] == len(neg) and node.stats["requests"] == q.size()
     # every request carries a state to plan from and the episode's goal
     while q.size():
         r = q.pop()

@@ -249,3 +249,27 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     assert not (run / "buffers" / "motion.tmp").exists()
     # nothing lost (a kill between the buffer swap and the checkpoint write keeps the extra rows)
     assert len(B.load_buffer(run / "buffers" / "motion", 20000)) >= sum(h["kept"] for h in final["history"])
+
+
+def test_mixed_batches_follow_the_shares_and_flag_negatives(tmp_path):
+    """train.mix: base / exploration / negatives; an empty buffer's share goes to the rest."""
+    recipe = load_recipe("recipes/smoke.yaml", ["train.batch_size=100", "train.mix=[0.5, 0.3, 0.2]"])
+    trainer = Trainer(recipe, tmp_path / "run", progress=False, verbose=False)
+
+    def rows(n, task, negative=None):
+        td = TensorDict({keys.OBSERVATION: torch.zeros(n, 8), keys.LIDAR: torch.zeros(n, 39), keys.GOAL: torch.zeros(n, 10),
+                         keys.TASK: torch.full((n,), task), keys.TASK_PARAMS: torch.zeros(n, 2, dtype=torch.int64),
+                         keys.PLAN_ID: torch.zeros(n, dtype=torch.int64)}, [n])
+        if negative is not None:
+            td.set("negative", torch.full((n,), negative))
+        return td
+
+    trainer.buffers["task"].extend(rows(50, 0))
+    only = trainer._task_batch()  # a single source is sampled as is
+    assert len(only) == 100 and "negative" not in only.keys()
+    trainer.buffers["explore_task"].extend(rows(50, 1))
+    trainer.buffers["neg"].extend(rows(50, 2, negative=True))
+    batch = trainer._task_batch()
+    counts = torch.bincount(batch[keys.TASK], minlength=3).tolist()
+    assert counts == [50, 30, 20] and batch["negative"].sum() == 20
+    assert bool((batch["negative"] == (batch[keys.TASK] == 2)).all())

@@ -158,6 +158,9 @@ def test_recipe_runtime_errors(tmp_path):
     bad.write_text("feedback:\n  task: true\n")  # task feedback needs the node runtime
     with pytest.raises(RecipeError, match="feedback.task"):
         load_recipe(bad)
+    bad.write_text("policy:\n  kind: flat\nfeedback:\n  motion: true\n")  # feedback rolls π_lo / reads π_hi
+    with pytest.raises(RecipeError, match="policy.kind"):
+        load_recipe(bad)
     bad.write_text("train:\n  mix: [0.5, 0.5]\n")
     with pytest.raises(RecipeError, match="train.mix"):
         load_recipe(bad)

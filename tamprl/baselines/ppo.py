@@ -70,7 +70,8 @@ class PPOTrainer:
         r = self.recipe
         seed = r.seed * 100_003 + self.round
         workers = r.collect.workers
-        make = [env_factory(r.objects, seed * 7919 + i, reward=r.env.reward) for i in range(workers)]
+        make = [env_factory(r.objects, seed * 7919 + i, reward=r.env.reward, goal_sizes=tuple(r.env.goal_sizes),
+                            targets=r.env.targets) for i in range(workers)]
         frames = r.ppo.frames_per_round
         # The actor is feed-forward: it needs no InitTracker (TorchRL 0.14 warns otherwise).
         opts = dict(frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
@@ -108,7 +109,8 @@ class PPOTrainer:
                         updates += 1
                 self._collector.update_policy_weights_()
                 ev = evaluate(self.policy, r.objects, r.eval.episodes, r.eval.seed, run_log=self.run_log,
-                              weights_version=self.round + 1)
+                              weights_version=self.round + 1, goal_sizes=r.eval.goal_sizes or r.env.goal_sizes,
+                              targets=r.env.targets)
                 self.round += 1
                 self.elapsed = time.perf_counter() - start
                 reward = batch["next", "reward"]

@@ -149,6 +149,8 @@ class ExplorationNode:
                         break
                     tried.add(proposal)
                 if proposal is None or not dom.preconditions_hold(world, proposal):
+                    if proposal is not None:
+                        negative(PRECONDITION, proposal)  # the last draw failed too
                     abandoned = True  # no valid action found: start over
                     break
                 current, segment, stuck = proposal, segment + 1, 0

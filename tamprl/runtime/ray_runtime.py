@@ -141,9 +141,13 @@ class TrainingActor:
     without doubling rows."""
 
     def __init__(self, recipe, run_dir):
+        import uuid
+
         from tamprl.train import Trainer
 
         self.trainer = Trainer(recipe, run_dir, progress=False, verbose=False)
+        # A new id each time the actor (re)starts: the driver resends rows when it changes.
+        self.incarnation = uuid.uuid4().hex
         rt = recipe.runtime
         self.weights = WeightStore()
         last = self.trainer.history[-1] if self.trainer.history else {}
@@ -155,11 +159,12 @@ class TrainingActor:
     def state(self) -> dict:
         t = self.trainer
         return {"round": t.round, "elapsed": t.elapsed, "history": t.history, "weights_version": self.weights.version,
-                "buffer": len(t.motion_buffer)}
+                "buffer": len(t.motion_buffer), "incarnation": self.incarnation,
+                "last_seq": int(t.runtime_state.get("last_seq", 0))}
 
     def extend(self, seq: int, rows: dict) -> int:
         """Rows ({buffer name: TensorDict}) numbered ``seq``; a number seen is skipped."""
-        if seq not in self._applied:
+        if seq not in self._applied and seq > int(self.trainer.runtime_state.get("last_seq", 0)):
             for name, td in rows.items():
                 self.trainer.buffers[name].extend(td)
         self._applied.add(seq)
@@ -172,11 +177,16 @@ class TrainingActor:
         published = self.weights.get() if "published" in out else None
         if out.get("waiting"):
             time.sleep(WAIT_S / 2)
-        return {**out, "steps": self.node.steps}, published, len(self.trainer.motion_buffer)
+        return {**out, "steps": self.node.steps, "incarnation": self.incarnation}, published, len(self.trainer.motion_buffer)
 
-    def end_round(self, stats: dict, elapsed: float) -> dict:
-        """Evaluate and checkpoint (buffers included); the history row."""
+    def end_round(self, stats: dict, elapsed: float, round_no: int, last_seq: int) -> dict:
+        """Evaluate and checkpoint round ``round_no`` (buffers included, and ``last_seq``,
+        the last row batch they hold); the history row. A retry after a crash that
+        came after the checkpoint returns that round's row instead of a second round."""
+        if self.trainer.round >= round_no:
+            return self.trainer.history[round_no - 1]
         self.trainer.episodes_collected = stats.get("refined_plans", 0)
+        self.trainer.runtime_state = {"last_seq": last_seq}
         row = self.trainer.end_round(stats, elapsed=elapsed)
         self._applied.clear()  # all in the checkpoint now; the driver forgets them too
         return row
@@ -245,7 +255,8 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     version, last_losses, buffer_size, train_steps = state["weights_version"], {}, state["buffer"], 0
     pending = {}  # ObjectRef -> (kind, index, row refs)
     unsaved: dict[int, tuple] = {}  # row batches the training actor got since its checkpoint
-    seq = 0
+    seq = state["last_seq"]  # row batches are numbered across sessions of the run
+    live = {"incarnation": state["incarnation"]}  # which start of the training actor we talk to
 
     def submit(kind, i):
         if kind == "task":
@@ -265,8 +276,15 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
         return ratio <= 0 or episodes < ratio * max(1, counts["refined_plans"])
 
     def resend():
-        """After a training-actor restart: everything since its checkpoint, again."""
+        """After a training-actor restart: everything since its checkpoint, again (the
+        actor skips batches its checkpoint already holds)."""
         counts["restarts"] += 1
+        while True:
+            try:
+                live["incarnation"] = ray.get(learner.state.remote())["incarnation"]
+                break
+            except ray.exceptions.RayActorError:
+                time.sleep(0.5)  # still restarting
         for k, rows_ref in sorted(unsaved.items()):
             learner.extend.remote(k, rows_ref)
 
@@ -322,6 +340,8 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 else:
                     step_out, published, buffer_size = out
                     train_steps = step_out["steps"]
+                    if step_out["incarnation"] != live["incarnation"]:  # it restarted since we last looked
+                        resend()
                     if "trained" in step_out:
                         last_losses = {k: v for k, v in step_out.items() if k.startswith(("loss", "accuracy"))}
                     if published is not None:
@@ -356,7 +376,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 minutes = (time.perf_counter() - start) / 60.0
                 stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
                 stats.update(_explore_totals(explore_stats))
-                row = _end_round(learner, stats, time.perf_counter() - start, resend)
+                row = _end_round(learner, stats, time.perf_counter() - start, len(history) + 1, seq, resend)
                 unsaved.clear()
                 history.append(row)
                 _log_row(row, logger, recipe, verbose)
@@ -378,13 +398,13 @@ def _explore_totals(per_node: list[dict]) -> dict:
     return {f"explore_{k}": sum(n.get(k, 0) for n in per_node) for k in sorted(keys_)}
 
 
-def _end_round(learner, stats: dict, elapsed: float, resend) -> dict:
+def _end_round(learner, stats: dict, elapsed: float, round_no: int, last_seq: int, resend) -> dict:
     """The training actor's round end; retried (after resending the rows) if it dies."""
     import ray
 
     while True:
         try:
-            return ray.get(learner.end_round.remote(stats, elapsed))
+            return ray.get(learner.end_round.remote(stats, elapsed, round_no, last_seq))
         except ray.exceptions.RayActorError:
             resend()
 
