@@ -222,22 +222,24 @@ def _with_parents(data: dict, path: Path, seen: tuple) -> dict:
         raise RecipeError(f"{path}: extends {parent!r} makes a cycle")
     if not ppath.exists():
         raise RecipeError(f"{path}: extends {parent!r}: {ppath} not found")
+    return _merge(_with_parents(_read_yaml(ppath), ppath, seen + (ppath,)), data)
+
+
+def _read_yaml(path: Path) -> dict:
     try:
-        base = yaml.safe_load(ppath.read_text()) or {}
+        data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:
-        raise RecipeError(f"{ppath}: not valid YAML: {exc}") from None
-    return _merge(_with_parents(base, ppath, seen + (ppath,)), data)
+        raise RecipeError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise RecipeError(f"{path}: a recipe must be a mapping of sections, got {type(data).__name__}")
+    return data
 
 
 def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     path = Path(path)
     if not path.exists():
         raise RecipeError(f"{path}: recipe not found")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise RecipeError(f"{path}: not valid YAML: {exc}") from None
-    data = _with_parents(data, path, seen=(path.resolve(),))
+    data = _with_parents(_read_yaml(path), path, seen=(path.resolve(),))
     for o in overrides:
         _override(data, o, str(path))
     recipe = _build(Recipe, data, "", str(path))

@@ -95,6 +95,30 @@ class EvalResult:
             "episodes": self.episodes,
         }
 
+    def as_row(self) -> dict:
+        """The fields of a training round's history row (``episodes`` named apart)."""
+        return {("eval_episodes" if k == "episodes" else k): v for k, v in self.to_dict().items()}
+
+
+def log_round(row: dict, run_log=None, logger=None) -> None:
+    """A round's numeric figures to the run event log and a TorchRL logger: every
+    trainer and runtime ends a round through here."""
+    numbers = {k: v for k, v in row.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    if run_log is not None:
+        run_log.log_metrics(row["round"], numbers)
+    if logger is not None:
+        for k, v in numbers.items():
+            if k != "round":
+                logger.log_scalar(k, v, step=row["round"])
+
+
+def round_line(row: dict, recipe, episodes: int) -> str:
+    """The console line of a round; ``episodes``: expert episodes (refined plans) so far."""
+    return (f"round {row['round']}/{recipe.train.rounds}  {row['wall_s'] / 60:.1f} min  "
+            f"episodes {episodes}  buffer {row.get('motion_buffer', 0)}  "
+            f"task loss {row.get('loss_task', float('nan')):.3f}  motion loss {row.get('loss_motion', float('nan')):.4f}  "
+            f"eval success {row['success_rate']:.0%}")
+
 
 @torch.no_grad()
 def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = False, pixels: bool = False,
@@ -320,21 +344,12 @@ class Trainer:
                       targets=r.env.targets)
         self.round += 1
         self.elapsed = elapsed if elapsed is not None else time.perf_counter() - start
-        evd = {("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}
-        row = {"round": self.round, "wall_s": round(self.elapsed, 1), **stats, **evd,
+        row = {"round": self.round, "wall_s": round(self.elapsed, 1), **stats, **ev.as_row(),
                **{f"{name}_buffer": len(buf) for name, buf in self.buffers.items()}}
         self.history.append(row)
-        self.run_log.log_metrics(self.round, {k: v for k, v in row.items() if isinstance(v, (int, float))})
-        if logger is not None:
-            for k, v in row.items():
-                if isinstance(v, (int, float)) and k != "round":
-                    logger.log_scalar(k, v, step=self.round)
+        log_round(row, self.run_log, logger)
         if self.verbose:
-            tqdm.write(
-                f"round {self.round}/{r.train.rounds}  {self.elapsed / 60:.1f} min  episodes {self.episodes_collected}  "
-                f"buffer {len(self.motion_buffer)}  task loss {row.get('loss_task', float('nan')):.3f}  "
-                f"motion loss {row.get('loss_motion', float('nan')):.4f}  eval success {ev.success_rate:.0%}"
-            )
+            tqdm.write(round_line(row, r, self.episodes_collected))
         self.save()
         self.plot()
         return row

@@ -38,7 +38,8 @@ def test_ppo_trains_checkpoints_and_resumes(tmp_path):
     assert np.isfinite(hist[-1]["loss_critic"])
     policy, rec = load_policy(tmp_path / "run" / "checkpoint.pt")  # what tamprl eval reads
     assert rec.train.algorithm == "ppo"
-    assert evaluate(policy, 1, 2, 5).episodes == 2
+    a, b = evaluate(policy, 1, 2, 5), evaluate(trainer.policy, 1, 2, 5)  # the same seeded rollouts
+    assert (a.success_rate, a.distance_reduced) == (b.success_rate, b.distance_reduced)
     assert all(torch.equal(a, b) for a, b in zip(policy.state_dict().values(), trainer.policy.state_dict().values()))
     more = load_recipe("recipes/pickplace2d-1obj-ppo.yaml", overrides[1:] + ["train.rounds=3"])
     again = PPOTrainer(more, tmp_path / "run", progress=False, verbose=False)

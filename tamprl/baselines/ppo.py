@@ -80,15 +80,19 @@ class PPOTrainer:
         return MultiSyncCollector(make, self.policy, **opts)
 
     def run(self, logger=None) -> list[dict]:
-        from tamprl.train import _atomic_torch_save, evaluate, plot_history
+        from tamprl.train import _atomic_torch_save, evaluate, log_round, plot_history
 
         r, p = self.recipe, self.recipe.ppo
         start = time.perf_counter() - self.elapsed
+
+        def finished() -> bool:
+            return self.round >= r.train.rounds or (time.perf_counter() - start) / 60.0 >= r.train.time_budget_min
+
+        if finished():  # a resumed run that is already done starts no env workers
+            return self.history
         self._collector = self._make_collector()
         try:
             for batch in self._collector:
-                if self.round >= r.train.rounds or (time.perf_counter() - start) / 60.0 >= r.train.time_budget_min:
-                    break
                 self.frames += batch.numel()
                 losses = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0}
                 updates = 0
@@ -113,26 +117,23 @@ class PPOTrainer:
                               targets=r.env.targets)
                 self.round += 1
                 self.elapsed = time.perf_counter() - start
-                reward = batch["next", "reward"]
                 row = {"round": self.round, "wall_s": round(self.elapsed, 1), "frames": self.frames,
-                       "train_reward": float(reward.sum() / max(1, int(batch["next", "done"].sum()))),
-                       **{k: v / max(1, updates) for k, v in losses.items()},
-                       **{("eval_episodes" if k == "episodes" else k): v for k, v in ev.to_dict().items()}}
+                       # per step: a batch cuts episodes at both ends, so a per-episode mean would be biased
+                       "train_reward_per_step": float(batch["next", "reward"].mean()),
+                       **{k: v / max(1, updates) for k, v in losses.items()}, **ev.as_row()}
                 self.history.append(row)
-                self.run_log.log_metrics(self.round, {k: v for k, v in row.items() if isinstance(v, (int, float))})
-                if logger is not None:
-                    for k, v in row.items():
-                        if isinstance(v, (int, float)) and k != "round":
-                            logger.log_scalar(k, v, step=self.round)
+                log_round(row, self.run_log, logger)
                 if self.verbose:
                     tqdm.write(f"round {self.round}/{r.train.rounds}  {self.elapsed / 60:.1f} min  frames {self.frames}  "
-                               f"reward/episode {row['train_reward']:.2f}  eval success {ev.success_rate:.0%}")
+                               f"reward/step {row['train_reward_per_step']:.4f}  eval success {ev.success_rate:.0%}")
                 self.run_dir.mkdir(parents=True, exist_ok=True)
                 _atomic_torch_save({"recipe": r.to_dict(), "policy": self.policy.state_dict(),
                                     "critic": self.critic.state_dict(), "opt": self.opt.state_dict(),
                                     "round": self.round, "elapsed": self.elapsed, "history": self.history,
                                     "frames": self.frames, "domain": r.domain}, self.run_dir / "checkpoint.pt")
                 plot_history(self.history, r, self.run_dir)
+                if finished():
+                    break
         finally:
             self.close()
         return self.history

@@ -28,6 +28,12 @@ from tamprl.nodes.messages import TaskRequest
 PRECONDITION, PREMATURE, DELAYED, UNFINISHED = "precondition", "premature", "delayed", "unfinished"
 
 
+def exploration_allowed(cfg, episodes: int, plans: int) -> bool:
+    """Whether another monitored rollout may start: at most ``cfg.episodes_per_plan``
+    per refined plan (0: no limit), so exploration leaves the cores to the planners."""
+    return cfg.episodes_per_plan <= 0 or episodes < cfg.episodes_per_plan * max(1, plans)
+
+
 class ExplorationNode:
     def __init__(self, recipe, q_task, neg_buffer, weights, seed: int, run_log=None, name: str = "explore-0"):
         from tamprl.domains import get_domain
@@ -138,19 +144,21 @@ class ExplorationNode:
             done = current is None or dom.postconditions_hold(world, current)
             if proposal != current and done:
                 trusted = world
-                if not dom.preconditions_hold(world, proposal):
+                valid = dom.preconditions_hold(world, proposal)
+                if not valid:
                     request(PRECONDITION, world)
                 temperature, tried = cfg.temperature, {proposal}
-                while not dom.preconditions_hold(world, proposal) and len(tried) <= cfg.max_candidates:
+                while not valid:
                     negative(PRECONDITION, proposal)
+                    if len(tried) > cfg.max_candidates:
+                        break
                     temperature *= cfg.eta
                     proposal = self._sample(task_policy, logits, temperature, tried)
                     if proposal is None:
                         break
                     tried.add(proposal)
-                if proposal is None or not dom.preconditions_hold(world, proposal):
-                    if proposal is not None:
-                        negative(PRECONDITION, proposal)  # the last draw failed too
+                    valid = dom.preconditions_hold(world, proposal)
+                if not valid:
                     abandoned = True  # no valid action found: start over
                     break
                 current, segment, stuck = proposal, segment + 1, 0

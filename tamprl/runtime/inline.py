@@ -7,6 +7,8 @@ import time
 from tqdm import tqdm
 
 from tamprl.nodes import ExplorationNode, MotionNode, PriorityQueue, TaskNode, TrainingNode, WeightStore
+from tamprl.nodes.exploration_node import exploration_allowed
+from tamprl.runtime.totals import explore_totals, motion_totals
 
 
 def build_nodes(recipe, trainer, q_task, q_motion, weights):
@@ -28,24 +30,17 @@ def build_nodes(recipe, trainer, q_task, q_motion, weights):
 
 def node_stats(task, motion, training, q_task, q_motion, explore=()) -> dict:
     m = [n.stats for n in motion]
-    ex = {}
-    for n in explore:
-        for k, v in n.stats.items():
-            ex[f"explore_{k}"] = ex.get(f"explore_{k}", 0) + v
-    actions = sum(s["actions"] for s in m)
     return {
         "task_plans": sum(n.stats["plans"] for n in task),
         "refined_plans": sum(s["refined_plans"] for s in m),
         "refine_failures": sum(s["failed"] for s in m),
         "transitions": sum(s["transitions"] for s in m),
         "explore_transitions": sum(s["explore_transitions"] for s in m),
-        "sco_iterations_per_action": sum(s["sco_iterations"] for s in m) / max(1, actions),
-        "refine_s_per_action": sum(s["refine_s"] for s in m) / max(1, actions),
-        "warm_actions": sum(s["warm_actions"] for s in m),
+        **motion_totals(m),
         "q_task": q_task.size(), "q_motion": q_motion.size(),
         "train_steps": training.steps, "weights_version": training.weights.latest_version(),
         **training.last_losses,
-        **ex,
+        **explore_totals([n.stats for n in explore]),
     }
 
 
@@ -67,10 +62,9 @@ def run_inline(recipe, run_dir, progress: bool = True, verbose: bool = True, log
         for node in motion:
             if node.step().get("refined"):
                 bar.update(1)
-        ratio = r.exploration.episodes_per_plan
         plans = sum(n.stats["refined_plans"] for n in motion)
         for node in explore:
-            if ratio <= 0 or sum(e.stats["episodes"] for e in explore) < ratio * max(1, plans):
+            if exploration_allowed(r.exploration, sum(e.stats["episodes"] for e in explore), plans):
                 node.step()
         training.plans_seen = sum(n.stats["refined_plans"] for n in motion)
         training.step()

@@ -20,7 +20,9 @@ import time
 from tqdm import tqdm
 
 from tamprl.nodes import ExplorationNode, MotionNode, PriorityQueue, TaskNode, WeightStore
+from tamprl.nodes.exploration_node import exploration_allowed
 from tamprl.nodes.training_node import TrainingNode
+from tamprl.runtime.totals import explore_totals, motion_totals
 
 ROWS_PER_STEP = 2  # what a motion or exploration actor's step returns: result, {buffer: rows}
 
@@ -55,9 +57,6 @@ class _Outbox:
 
     def extend(self, td):
         self.rows.append(td)
-
-    def __len__(self):
-        return sum(len(t) for t in self.rows)
 
     def take(self):
         import torch
@@ -129,7 +128,7 @@ class ExplorationActor:
     def step(self):
         out = self.node.step()
         if out.get("waiting"):
-            time.sleep(0.2)
+            time.sleep(WAIT_S)  # no weights yet, or the motion nodes are behind
         return {**out, "node_stats": dict(self.node.stats)}, _take(self.out)
 
 
@@ -271,9 +270,8 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     parked: set[int] = set()  # exploration nodes waiting for the motion nodes
 
     def explore_allowed() -> bool:
-        ratio = recipe.exploration.episodes_per_plan
         episodes = sum(n.get("episodes", 0) for n in explore_stats)
-        return ratio <= 0 or episodes < ratio * max(1, counts["refined_plans"])
+        return exploration_allowed(recipe.exploration, episodes, counts["refined_plans"])
 
     def resend():
         """After a training-actor restart: everything since its checkpoint, again (the
@@ -369,13 +367,10 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 stats = {**counts, "q_task": ray.get(q_task.size.remote()), "q_motion": ray.get(q_motion.size.remote()),
                          "weights_version": version, "train_steps": train_steps, "motion_nodes": len(motions), "task_nodes": len(tasks),
                          **last_losses}
-                actions = sum(n["actions"] for n in node_stats)
-                stats["warm_actions"] = sum(n["warm_actions"] for n in node_stats)
-                stats["sco_iterations_per_action"] = sum(n["sco_iterations"] for n in node_stats) / max(1, actions)
-                stats["refine_s_per_action"] = sum(n["refine_s"] for n in node_stats) / max(1, actions)
+                stats.update(motion_totals(node_stats))
                 minutes = (time.perf_counter() - start) / 60.0
                 stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
-                stats.update(_explore_totals(explore_stats))
+                stats.update(explore_totals(explore_stats))
                 row = _end_round(learner, stats, time.perf_counter() - start, len(history) + 1, seq, resend)
                 unsaved.clear()
                 history.append(row)
@@ -390,14 +385,6 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     return history
 
 
-def _explore_totals(per_node: list[dict]) -> dict:
-    """Exploration counts over the nodes, prefixed ``explore_`` for the round's row."""
-    if not per_node:
-        return {}
-    keys_ = set().union(*per_node)
-    return {f"explore_{k}": sum(n.get(k, 0) for n in per_node) for k in sorted(keys_)}
-
-
 def _end_round(learner, stats: dict, elapsed: float, round_no: int, last_seq: int, resend) -> dict:
     """The training actor's round end; retried (after resending the rows) if it dies."""
     import ray
@@ -410,13 +397,9 @@ def _end_round(learner, stats: dict, elapsed: float, round_no: int, last_seq: in
 
 
 def _log_row(row: dict, logger, recipe, verbose: bool) -> None:
-    if logger is not None:
-        for k, v in row.items():
-            if isinstance(v, (int, float)) and k != "round":
-                logger.log_scalar(k, v, step=row["round"])
+    """The driver's part of a round's logging (the training actor wrote the event log)."""
+    from tamprl.train import log_round, round_line
+
+    log_round(row, logger=logger)
     if verbose:
-        tqdm.write(
-            f"round {row['round']}/{recipe.train.rounds}  {row['wall_s'] / 60:.1f} min  plans {row.get('refined_plans', 0)}  "
-            f"buffer {row.get('motion_buffer', 0)}  task loss {row.get('loss_task', float('nan')):.3f}  "
-            f"motion loss {row.get('loss_motion', float('nan')):.4f}  eval success {row['success_rate']:.0%}"
-        )
+        tqdm.write(round_line(row, recipe, row.get("refined_plans", 0)))
