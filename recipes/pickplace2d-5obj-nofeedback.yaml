@@ -8,11 +8,11 @@ seed: 0
 collect:
   action_noise: 0.2  # perturbed execution, clean labels (DART)
 train:
-  rounds: 90
+  rounds: 30
   batch_size: 256
   time_budget_min: 90
 eval:
-  episodes: 20
+  episodes: 10  # a failed 5-object episode is 800 steps: the training actor evaluates, so keep it short
 runtime:
   kind: ray
   task_nodes: 1
@@ -20,6 +20,6 @@ runtime:
   train_steps_per_call: 50
   publish_every: 500
   train_steps_per_plan: 75  # gradient steps per delivered plan, at most
-  round_min: 1.0
+  round_min: 3.0
 buffers:
   capacity: 2000000

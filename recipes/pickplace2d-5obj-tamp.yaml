@@ -5,3 +5,5 @@ feedback:
   task_after: 10
 runtime:
   sample_prob: 0.5  # fresh problems half the time, so base supervision keeps coming
+exploration:
+  episodes_per_plan: 0.5  # a 5-object monitored rollout costs about what a plan does; plans come first

@@ -110,23 +110,29 @@ def _train_main(argv: list[str]) -> int:
         return EXIT_BAD_INPUT
     from torchrl.record.loggers.csv import CSVLogger
 
-    from tamprl.train import CHECKPOINT, Trainer
+    from tamprl.train import CHECKPOINT, Trainer, read_checkpoint
 
     if args.resume and not (Path(args.out) / CHECKPOINT).exists():
         print(f"tamprl train: --resume: {Path(args.out) / CHECKPOINT} does not exist", file=sys.stderr)
         return EXIT_BAD_INPUT
+    trainer = None  # on Ray the training actor builds the only Trainer (buffers stay out of the driver)
     try:
         if recipe.train.algorithm == "ppo":
             from tamprl.baselines.ppo import PPOTrainer
 
             trainer = PPOTrainer(recipe, args.out, progress=not args.quiet)
+            done, elapsed = trainer.round, trainer.elapsed
+        elif recipe.runtime.kind == "ray":
+            state = read_checkpoint(recipe, args.out) or {}
+            done, elapsed = state.get("round", 0), state.get("elapsed", 0.0)
         else:
             trainer = Trainer(recipe, args.out, progress=not args.quiet)
+            done, elapsed = trainer.round, trainer.elapsed
     except (ValueError, FileNotFoundError) as exc:
         print(f"tamprl train: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if trainer.round:
-        print(f"resuming {args.out} at round {trainer.round} ({trainer.elapsed / 60:.1f} min so far)", file=sys.stderr)
+    if done:
+        print(f"resuming {args.out} at round {done} ({elapsed / 60:.1f} min so far)", file=sys.stderr)
     logger = CSVLogger(exp_name="logs", log_dir=args.out)
     try:
         from torchrl.record.loggers.tensorboard import TensorboardLogger
@@ -141,7 +147,7 @@ def _train_main(argv: list[str]) -> int:
     history = run(recipe, args.out, progress=not args.quiet, logger=_Fanout(logger) if isinstance(logger, list) else logger,
                   trainer=trainer)
     last = history[-1] if history else {}
-    print(json.dumps({"run_dir": args.out, "rounds": trainer.round, **{k: last.get(k) for k in ("success_rate", "distance_reduced", "wall_s")}}))
+    print(json.dumps({"run_dir": args.out, "rounds": len(history), **{k: last.get(k) for k in ("success_rate", "distance_reduced", "wall_s")}}))
     return EXIT_OK
 
 

@@ -123,11 +123,12 @@ def round_line(row: dict, recipe, episodes: int) -> str:
 @torch.no_grad()
 def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = False, pixels: bool = False,
              pixel_size: int = 80, run_log=None, log_rollouts: int = 3, weights_version: int = 0,
-             goal_sizes=(), targets: str = "row") -> EvalResult:
+             goal_sizes=(), targets: str = "row", on_failure=None) -> EvalResult:
     """Roll the learned policy out on problems seeded seed, seed+1, ...: no planner.
     The first ``log_rollouts`` episodes go to ``run_log`` (robot path, outcome).
     ``goal_sizes``: goals that name only some objects; ``targets``: the target layout
-    (see ``sample_problem``: the generalization tests)."""
+    (see ``sample_problem``: the generalization tests). ``on_failure(rollout, problem)``
+    sees each failed episode (failure analysis, ``tools/failures_2d.py``)."""
     env = PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, goal_sizes=goal_sizes,
                          targets=targets)
     succ, reduced, lengths = 0, [], []
@@ -137,6 +138,8 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
         roll = env.rollout(env.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
         ok = bool(roll["next", keys.SUCCESS].any())
         succ += ok
+        if not ok and on_failure is not None:
+            on_failure(roll, env.problem)
         reduced.append(100.0 * (d0 - env._goal_distance()) / max(d0, 1e-9))
         if ok:
             lengths.append(roll.shape[0])

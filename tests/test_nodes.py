@@ -146,6 +146,19 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     assert len(hist) == 3 and hist[-1]["refined_plans"] > 0 and hist[-1]["motion_nodes"] == 2
     assert hist[-1]["restarts"] >= 1
     assert len(B.load_buffer(run / "buffers" / "motion", 50_000)) == hist[-1]["transitions"]
+    # a restarted training actor counts on from what the driver saw (no step or version count goes back)
+    for key in ("train_steps", "weights_version", "refined_plans"):
+        seq = [r[key] for r in hist]
+        assert seq == sorted(seq), (key, seq)
+    if actor == "MotionActor":  # a Ray run resumes: buffers reloaded, totals count on from the last round
+        out = _train("recipes/smoke-ray.yaml", run, "--resume", "train.rounds=4", "runtime.round_min=0.7",
+                     "eval.episodes=2", "runtime.motion_nodes=2")
+        assert out.returncode == 0, out.stderr[-2000:]
+        assert "resuming" in out.stderr
+        more = json.loads((run / "history.json").read_text())
+        assert len(more) == 4 and more[3]["refined_plans"] > hist[-1]["refined_plans"]
+        assert more[3]["train_steps"] >= hist[-1]["train_steps"]
+        assert len(B.load_buffer(run / "buffers" / "motion", 50_000)) == more[3]["transitions"]
 
 
 def test_recipe_runtime_errors(tmp_path):

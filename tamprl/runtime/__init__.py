@@ -14,12 +14,12 @@ def run(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=Non
 
         trainer = trainer or PPOTrainer(recipe, run_dir, progress=progress, verbose=verbose)
         return trainer.run(logger=logger)
-    trainer = trainer or Trainer(recipe, run_dir, progress=progress, verbose=verbose)
     kind = recipe.runtime.kind
+    if kind == "ray":  # the training actor owns the Trainer
+        from tamprl.runtime.ray_runtime import run_ray
+
+        return run_ray(recipe, run_dir, progress=progress, verbose=verbose, logger=logger, trainer=trainer)
+    trainer = trainer or Trainer(recipe, run_dir, progress=progress, verbose=verbose)
     if kind == "rounds":
         return trainer.run(logger=logger)
-    if kind == "inline":
-        return run_inline(recipe, run_dir, progress=progress, verbose=verbose, logger=logger, trainer=trainer)
-    from tamprl.runtime.ray_runtime import run_ray
-
-    return run_ray(recipe, run_dir, progress=progress, verbose=verbose, logger=logger, trainer=trainer)
+    return run_inline(recipe, run_dir, progress=progress, verbose=verbose, logger=logger, trainer=trainer)

@@ -153,12 +153,20 @@ class TrainingActor:
         self.weights.version = int(last.get("weights_version", 0))  # versions keep counting up
         self.node = TrainingNode(self.trainer, self.weights, rt.train_steps_per_call, rt.publish_every,
                                  rt.train_steps_per_plan)
+        self.node.steps = int(last.get("train_steps", 0))
         self._applied: set[int] = set()
+
+    def resume_counters(self, version: int, steps: int) -> None:
+        """After a restart: count on from what the driver last saw, not from the
+        checkpoint, so no version number is published twice for different weights and
+        the steps-per-plan throttle does not let a burst of training starve the planners."""
+        self.weights.version = max(self.weights.version, int(version))
+        self.node.steps = max(self.node.steps, int(steps))
 
     def state(self) -> dict:
         t = self.trainer
         return {"round": t.round, "elapsed": t.elapsed, "history": t.history, "weights_version": self.weights.version,
-                "buffer": len(t.motion_buffer), "incarnation": self.incarnation,
+                "train_steps": self.node.steps, "buffer": len(t.motion_buffer), "incarnation": self.incarnation,
                 "last_seq": int(t.runtime_state.get("last_seq", 0))}
 
     def extend(self, seq: int, rows: dict) -> int:
@@ -220,8 +228,8 @@ def _start_ray(address: str, task_nodes: int, motion_nodes: int, explore_nodes: 
 
 
 def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None, trainer=None) -> list[dict]:
-    """``trainer``, when given (the CLI's, built to check the run directory), is only
-    read for where the run stands: the training actor builds its own."""
+    """``trainer``, when given, is closed and then told where the run ended: the
+    training actor builds the Trainer that trains (with the buffers and checkpoint)."""
     import ray
 
     if trainer is not None:
@@ -248,14 +256,18 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                  for i in range(recipe.exploration.nodes if recipe.feedback.task else 0)]
     node_stats = [dict(actions=0, warm_actions=0, sco_iterations=0, refine_s=0.0) for _ in motions]
     explore_stats = [{} for _ in explorers]
-    counts = {"task_plans": 0, "refined_plans": 0, "refine_failures": 0, "transitions": 0, "restarts": 0,
-              "explore_transitions": 0}
     history = state["history"]
-    version, last_losses, buffer_size, train_steps = state["weights_version"], {}, state["buffer"], 0
+    # Totals count on across sessions of a run (and the training throttle compares
+    # steps with plans, so both must resume together).
+    last_row = history[-1] if history else {}
+    counts = {k: last_row.get(k, 0) for k in ("task_plans", "refined_plans", "refine_failures", "transitions",
+                                              "restarts", "explore_transitions")}
+    version, last_losses, buffer_size, train_steps = state["weights_version"], {}, state["buffer"], state["train_steps"]
     pending = {}  # ObjectRef -> (kind, index, row refs)
     unsaved: dict[int, tuple] = {}  # row batches the training actor got since its checkpoint
     seq = state["last_seq"]  # row batches are numbered across sessions of the run
-    live = {"incarnation": state["incarnation"]}  # which start of the training actor we talk to
+    # which start of the training actor we talk to, and the counters it had reached
+    live = {"incarnation": state["incarnation"], "version": version, "train_steps": state["train_steps"]}
 
     def submit(kind, i):
         if kind == "task":
@@ -280,6 +292,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
         while True:
             try:
                 live["incarnation"] = ray.get(learner.state.remote())["incarnation"]
+                ray.get(learner.resume_counters.remote(live["version"], live["train_steps"]))
                 break
             except ray.exceptions.RayActorError:
                 time.sleep(0.5)  # still restarting
@@ -337,13 +350,14 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                         continue
                 else:
                     step_out, published, buffer_size = out
-                    train_steps = step_out["steps"]
                     if step_out["incarnation"] != live["incarnation"]:  # it restarted since we last looked
                         resend()
+                    train_steps = live["train_steps"] = max(step_out["steps"], live["train_steps"])
                     if "trained" in step_out:
                         last_losses = {k: v for k, v in step_out.items() if k.startswith(("loss", "accuracy"))}
                     if published is not None:
                         version, weights_state = published
+                        live["version"] = version
                         readers = (motions if recipe.feedback.motion else []) + explorers
                         if readers and version != sent_version:
                             shared = ray.put(weights_state)

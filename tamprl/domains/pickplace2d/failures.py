@@ -1,0 +1,71 @@
+"""Why a learned policy's 2D episode failed, read off its rollout.
+
+Success rates say how often; these categories say where to look: a task policy that
+flips between abstract actions (a decision boundary the motion leaves it on), one
+schema that never reaches its postcondition (a motion failure), an object knocked
+out of place by the robot or by the object it carries, or an object picked up again
+after it was placed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tamprl.data import keys
+from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.features import SCHEMA_NAMES
+from tamprl.domains.pickplace2d.symbolic import target_names
+
+DITHER_WINDOW = 60  # steps at the end of the episode that are checked for flipping
+DITHER_SWITCHES = 10  # changes of (schema, parameters) in that window that count as dithering
+STUCK_STEPS = 60  # an abstract action still running after this many steps at the end is stuck
+PUSH_STEP = 0.02  # an object not held that moves this far in one step was pushed
+PUSHED_TOTAL = 0.5  # total pushed displacement that counts as knocking it out of place
+
+CATEGORIES = ("dithering", *(f"stuck in {s}" for s in SCHEMA_NAMES), "slow")
+FLAGS = ("pushed", "regrasped a placed object")
+
+
+def classify(roll, problem, n_objects: int) -> dict:
+    """One failed episode (a rollout TensorDict of the hierarchical policy): its
+    category (one of :data:`CATEGORIES`), the :data:`FLAGS` that hold, and the
+    abstract-action runs at the end (what it was doing)."""
+    task = roll[keys.TASK].reshape(-1).numpy()
+    params = roll[keys.TASK_PARAMS].reshape(len(task), -1).numpy()
+    choice = [(int(t), *map(int, p)) for t, p in zip(task, params)]
+    runs: list[list] = []  # [choice, length]
+    for c in choice:
+        if runs and runs[-1][0] == c:
+            runs[-1][1] += 1
+        else:
+            runs.append([c, 1])
+    tail = choice[-DITHER_WINDOW:]
+    switches = sum(a != b for a, b in zip(tail, tail[1:]))
+    if switches >= DITHER_SWITCHES:
+        category = "dithering"
+    elif runs[-1][1] >= STUCK_STEPS:
+        category = f"stuck in {SCHEMA_NAMES[runs[-1][0][0]]}"
+    else:
+        category = "slow"
+
+    obs = np.concatenate([roll[keys.OBSERVATION][:1].numpy(), roll["next", keys.OBSERVATION].numpy()])
+    obj = obs[:, 5 : 5 + 2 * n_objects].reshape(len(obs), n_objects, 2)
+    held = obs[:, 5 + 2 * n_objects : 5 + 3 * n_objects] > 0.5
+    step = np.linalg.norm(np.diff(obj, axis=0), axis=-1)  # (T, n)
+    free = ~held[:-1] & ~held[1:]
+    pushed = ((step > PUSH_STEP) & free) * step
+    targets = problem.world.targets
+    names = target_names()
+    placed = np.zeros((len(obs), n_objects), bool)
+    for o, t in problem.goal.items():
+        i = int(o[3:])
+        placed[:, i] = np.linalg.norm(obj[:, i] - targets[names.index(t)], axis=-1) <= geo.OBJ_RADIUS
+    regrasp = (held[1:] & ~held[:-1] & placed[:-1]).any()
+    flags = []
+    if pushed.sum(0).max(initial=0.0) > PUSHED_TOTAL:
+        flags.append("pushed")
+    if regrasp:
+        flags.append("regrasped a placed object")
+    return {"category": category, "flags": flags, "switches_at_end": int(switches),
+            "last_runs": [(SCHEMA_NAMES[c[0]], list(c[1:]), n) for c, n in runs[-4:]],
+            "placed_at_end": int(placed[-1].sum()), "goal_objects": len(problem.goal)}

@@ -1,0 +1,39 @@
+"""Failure analysis of a learned 2D policy (tools/failures_2d.py) on real rollouts of a
+shipped checkpoint: seeds whose failures were inspected by hand."""
+
+import json
+import subprocess
+import sys
+
+
+def test_failures_tool_names_how_known_episodes_fail():
+    # Seeds 2000075-2000077 with the shipped 2-object tamp-feedback policy: 75 pushes
+    # both objects into the wall on its way to the first and never grasps it; 76
+    # succeeds; 77 flips between placing the first object and going for the second.
+    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d-2obj-tampfeedback.pt",
+                          "--episodes", "3", "--seed", "2000075", "--json"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert abs(res["success_rate"] - 1 / 3) < 1e-9
+    by_seed = {f["seed"]: f for f in res["failed"]}
+    assert set(by_seed) == {2000075, 2000077}
+    assert by_seed[2000075]["category"] == "stuck in moveto-and-grasp" and "pushed" in by_seed[2000075]["flags"]
+    assert by_seed[2000075]["placed_at_end"] == 0
+    assert by_seed[2000077]["category"] == "dithering" and by_seed[2000077]["placed_at_end"] == 1
+    assert res["categories"] == {"stuck in moveto-and-grasp": 1, "dithering": 1}
+    assert "stuck in moveto-and-grasp" in out.stdout and "% of failed" in out.stdout
+
+
+def test_failures_tool_refuses_a_flat_policy(tmp_path):
+    import torch
+
+    from tamprl.recipes import Recipe
+    from tamprl.train import build_policy
+
+    r = Recipe(objects=1)
+    r.policy.kind = "flat"
+    ck = tmp_path / "flat.pt"
+    torch.save({"recipe": r.to_dict(), "policy": build_policy(r).state_dict()}, ck)
+    out = subprocess.run([sys.executable, "tools/failures_2d.py", str(ck), "--episodes", "1"], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode != 0 and "only hierarchical checkpoints" in out.stderr

@@ -1,0 +1,72 @@
+"""Why a 2D checkpoint's held-out episodes fail: each failed episode's category
+(dithering between abstract actions, stuck in one schema, too slow) and flags (an
+object pushed out of place, a placed object picked up again), as a table.
+
+    python tools/failures_2d.py assets/checkpoints/pickplace2d-2obj.pt [--episodes 300] \
+        [--seed 2000000] [--json] [--show 5]
+
+It rolls the bare policy (no planner, no monitor), like ``tamprl eval`` on the same
+seeds, so its success rate matches ``tamprl eval CKPT --episodes N --seed S``.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import warnings  # noqa: E402
+from collections import Counter  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("checkpoint")
+    ap.add_argument("--episodes", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=2_000_000, help="first held-out problem seed")
+    ap.add_argument("--show", type=int, default=5, help="failed episodes to print in full")
+    ap.add_argument("--json", action="store_true", help="print every figure as JSON on the last line")
+    args = ap.parse_args()
+    warnings.filterwarnings("ignore")
+    import torch
+
+    from tamprl.domains.pickplace2d.failures import CATEGORIES, FLAGS, classify
+    from tamprl.train import evaluate, load_policy
+
+    torch.set_num_threads(1)
+    policy, recipe = load_policy(args.checkpoint)
+    if recipe.policy.kind != "hierarchical":
+        raise SystemExit(f"{args.checkpoint}: policy.kind is {recipe.policy.kind!r}; the categories read π_hi's "
+                         "abstract actions, so only hierarchical checkpoints can be analysed")
+    failed: list[dict] = []
+
+    def on_failure(roll, problem):
+        failed.append({"seed": int(problem.seed), **classify(roll, problem, recipe.objects)})
+
+    with torch.no_grad():
+        res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, on_failure=on_failure)
+    cats = Counter(f["category"] for f in failed)
+    flags = Counter(x for f in failed for x in f["flags"])
+    n = args.episodes
+    print(f"# {args.checkpoint}: {recipe.objects} object(s), seeds {args.seed}..{args.seed + n - 1}, "
+          f"success {100 * res.success_rate:.1f}% ({len(failed)} failed)")
+    print(f"{'failure':<28}{'episodes':>9}{'% of all':>10}{'% of failed':>13}")
+    for c in CATEGORIES:
+        k = cats.get(c, 0)
+        print(f"{c:<28}{k:>9}{100 * k / n:>9.1f}%{100 * k / max(len(failed), 1):>12.1f}%")
+    print(f"{'(flag) ' + FLAGS[0]:<28}{flags.get(FLAGS[0], 0):>9}")
+    print(f"{'(flag) ' + FLAGS[1]:<28}{flags.get(FLAGS[1], 0):>9}")
+    for f in failed[: args.show]:
+        runs = ", ".join(f"{name}{p} x{k}" for name, p, k in f["last_runs"])
+        print(f"  seed {f['seed']}: {f['category']}{' [' + ', '.join(f['flags']) + ']' if f['flags'] else ''}; "
+              f"placed {f['placed_at_end']}/{f['goal_objects']}; last actions: {runs}")
+    if args.json:
+        print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "success_rate": res.success_rate,
+                          "categories": dict(cats), "flags": dict(flags), "failed": failed}))
+
+
+if __name__ == "__main__":
+    main()
