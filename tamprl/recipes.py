@@ -10,6 +10,8 @@ from pathlib import Path
 
 import yaml
 
+INPUT_SCALES = ("per-entry", "uniform")  # policy.input_scale
+
 
 class RecipeError(ValueError):
     pass
@@ -65,6 +67,9 @@ class PolicyConfig:
     kind: str = "hierarchical"  # or "flat"
     task_hidden: list[int] = field(default_factory=lambda: [96, 96])
     motion_hidden: list[int] = field(default_factory=lambda: [64, 64])
+    # How observations are normalized: "per-entry" (positions x0.1, flags and one-hots
+    # as they are) or "uniform" (everything x0.1; checkpoints saved without this key).
+    input_scale: str = "per-entry"
 
 
 @dataclass
@@ -276,6 +281,9 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: exploration: nodes and max_candidates must be >= 1, temperature and eta > 0; "
                           f"got nodes={ex.nodes}, temperature={ex.temperature}, eta={ex.eta}, "
                           f"max_candidates={ex.max_candidates}")
+    if recipe.policy.input_scale not in INPUT_SCALES:
+        raise RecipeError(f"{path}: policy.input_scale must be one of {', '.join(INPUT_SCALES)}, "
+                          f"got {recipe.policy.input_scale!r}")
     if recipe.policy.kind not in ("hierarchical", "flat", "gaussian"):
         raise RecipeError(f"{path}: policy.kind must be 'hierarchical', 'flat' or 'gaussian', got {recipe.policy.kind!r}")
     if recipe.train.algorithm not in ("imitation", "ppo"):

@@ -45,17 +45,20 @@ def build_policy(recipe: Recipe):
         from tamprl.policies.gaussian import gaussian_actor
 
         return gaussian_actor(obs_dim(n) + geo.LIDAR_BEAMS + goal_dim(n), 4, tuple(recipe.policy.motion_hidden))
+    sc = features.input_scales(n) if recipe.policy.input_scale == "per-entry" else None
     if recipe.policy.kind == "flat":
-        return FlatPolicy(obs_dim(n), geo.LIDAR_BEAMS, goal_dim(n), 4, tuple(recipe.policy.task_hidden))
+        return FlatPolicy(obs_dim(n), geo.LIDAR_BEAMS, goal_dim(n), 4, tuple(recipe.policy.task_hidden),
+                          input_scales=sc and [sc["observation"], sc["lidar"], sc["goal"]])
     task = TaskPolicy(
         obs_dim(n), goal_dim(n), len(features.SCHEMA_NAMES), (n, geo.N_TARGETS), features.SLOT_USED,
         tuple(recipe.policy.task_hidden),
         goal_features=lambda o, g: features.task_features(o, g, n), goal_features_dim=features.task_features_dim(n),
+        input_scales=sc and [sc["observation"], sc["goal"]],
     )
     attention = AttentionModule(lambda o, t, p, g: features.attention(o, t, p, n, g))
     motion = MotionPolicy(
         obs_dim(n), geo.LIDAR_BEAMS, features.ATTENTION_DIM, 4, len(features.SCHEMA_NAMES),
-        tuple(recipe.policy.motion_hidden),
+        tuple(recipe.policy.motion_hidden), input_scales=sc and [sc["observation"], sc["lidar"]],
     )
     return HierarchicalPolicy(task, attention, motion)
 
@@ -149,6 +152,13 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
     return EvalResult(succ / episodes, float(np.mean(reduced)), float(np.mean(lengths)) if lengths else float("nan"), episodes)
 
 
+def _with_legacy_defaults(recipe: dict) -> dict:
+    """A checkpoint's recipe, with the settings it was trained under where it predates
+    them (policy.input_scale came later; before it, every input was scaled alike)."""
+    policy = {"input_scale": "uniform", **recipe.get("policy", {})}
+    return {**recipe, "policy": policy}
+
+
 def read_checkpoint(recipe: Recipe, run_dir: str | Path) -> dict | None:
     """The run's checkpoint (None for a fresh run), checked against the recipe."""
     ck = Path(run_dir) / CHECKPOINT
@@ -157,6 +167,10 @@ def read_checkpoint(recipe: Recipe, run_dir: str | Path) -> dict | None:
     state = torch.load(ck, weights_only=False)
     if state.get("recipe", {}).get("objects") != recipe.objects:
         raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {recipe.objects}")
+    saved = _with_legacy_defaults(state.get("recipe", {}))["policy"]["input_scale"]
+    if saved != recipe.policy.input_scale and recipe.policy.kind != "gaussian":  # PPO's net scales uniformly
+        raise ValueError(f"{ck}: the policy was trained with policy.input_scale {saved!r}, the recipe says "
+                         f"{recipe.policy.input_scale!r}; resume with policy.input_scale={saved}")
     return state
 
 
@@ -417,7 +431,7 @@ def load_policy(checkpoint: str | Path):
         raise ValueError(f"{path}: not a tamprl checkpoint ({exc.__class__.__name__})") from None
     if not isinstance(state, dict) or "recipe" not in state or "policy" not in state:
         raise ValueError(f"{path}: not a tamprl checkpoint (no recipe/policy)")
-    recipe = _build(Recipe, state["recipe"], "", str(path))
+    recipe = _build(Recipe, _with_legacy_defaults(state["recipe"]), "", str(path))
     policy = build_policy(recipe)
     policy.load_state_dict(state["policy"])
     policy.eval()

@@ -135,6 +135,38 @@ def test_recipe_errors_name_file_and_key(tmp_path):
         load_recipe(tmp_path / "nope.yaml")
     r = load_recipe("recipes/smoke.yaml", ["train.rounds=7", "train.task_lr=0.01"])
     assert r.train.rounds == 7 and r.train.task_lr == 0.01
+    with pytest.raises(RecipeError, match="policy.input_scale must be one of per-entry, uniform, got 'log'"):
+        load_recipe("recipes/smoke.yaml", ["policy.input_scale=log"])
+
+
+def test_per_entry_input_scale_keeps_flags_and_one_hots(tmp_path):
+    """Positions enter x0.1, the held one-hot and target one-hots as they are; a
+    checkpoint saved before the setting existed loads with the uniform x0.1 it was
+    trained with, and a run folder refuses a recipe that scales differently."""
+    n = 2
+    policy = build_policy(Recipe(objects=n))
+    env = PickPlace2DEnv(n, seed=0)
+    td = env.reset()
+    obs, goal = td[keys.OBSERVATION], td[keys.GOAL]
+    x = policy.task_policy.scale(obs, goal)
+    held = slice(5 + 2 * n, 5 + 3 * n)
+    assert torch.equal(x[held], obs[held]) and torch.allclose(x[:2], 0.1 * obs[:2])
+    g = x[len(obs):].reshape(n, -1)
+    assert torch.equal(g[:, :8], goal.reshape(n, -1)[:, :8]) and torch.allclose(g[:, 8:], 0.1 * goal.reshape(n, -1)[:, 8:])
+    legacy = {k: v for k, v in Recipe(objects=n).to_dict().items()}
+    legacy["policy"] = {k: v for k, v in legacy["policy"].items() if k != "input_scale"}
+    ck = tmp_path / "old.pt"
+    torch.save({"recipe": legacy, "policy": build_policy(Recipe(objects=n)).state_dict()}, ck)
+    old_policy, old_recipe = load_policy(ck)
+    assert old_recipe.policy.input_scale == "uniform"
+    assert torch.allclose(old_policy.task_policy.scale(obs, goal), 0.1 * torch.cat([obs, goal]))
+    run = tmp_path / "run"
+    run.mkdir()
+    torch.save({"recipe": legacy, "policy": {}}, run / "checkpoint.pt")
+    from tamprl.train import read_checkpoint
+
+    with pytest.raises(ValueError, match="resume with policy.input_scale=uniform"):
+        read_checkpoint(Recipe(objects=n), run)
 
 
 def test_train_resume_eval_inspect(tmp_path):

@@ -6,16 +6,18 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 
 from tamprl.data import keys
-from tamprl.policies.mlp import mlp, scaled
+from tamprl.policies.mlp import InputScale, mlp
 
 
 class FlatPolicy(TensorDictModuleBase):
-    def __init__(self, obs_dim: int, lidar_dim: int, goal_dim: int, action_dim: int, hidden=(96, 96)):
+    def __init__(self, obs_dim: int, lidar_dim: int, goal_dim: int, action_dim: int, hidden=(96, 96),
+                 input_scales=None):
         super().__init__()
+        self.scale = InputScale(input_scales)
         self.in_keys = [keys.OBSERVATION, keys.LIDAR, keys.GOAL]
         self.out_keys = [keys.ACTION]
         self.net = mlp(obs_dim + lidar_dim + goal_dim, action_dim, hidden)
 
     def forward(self, td):
-        td.set(keys.ACTION, torch.tanh(self.net(scaled(*(td.get(k) for k in self.in_keys)))))
+        td.set(keys.ACTION, torch.tanh(self.net(self.scale(*(td.get(k) for k in self.in_keys)))))
         return td

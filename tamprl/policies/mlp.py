@@ -26,3 +26,23 @@ def mlp(n_in: int, n_out: int, hidden: tuple[int, ...]) -> nn.Sequential:
 
 def scaled(*tensors: torch.Tensor) -> torch.Tensor:
     return torch.cat([t * POSITION_SCALE for t in tensors], dim=-1)
+
+
+class InputScale(nn.Module):
+    """Concatenates inputs, each multiplied by its per-entry scale. With no scales,
+    every entry is multiplied by POSITION_SCALE (``policy.input_scale: uniform``, what
+    checkpoints from before per-entry scaling were trained with). Per-entry scales
+    shrink positions and ranges only: a held flag or a target one-hot shrunk to 0.1
+    is a signal the first layer must learn large weights for, against weight decay,
+    and π_hi's object head then confused which object it holds (5 objects)."""
+
+    def __init__(self, scales: list[torch.Tensor] | None = None):
+        super().__init__()
+        self.n = 0 if scales is None else len(scales)
+        for i, sc in enumerate(scales or []):
+            self.register_buffer(f"scale{i}", torch.as_tensor(sc, dtype=torch.float32), persistent=False)
+
+    def forward(self, *tensors: torch.Tensor) -> torch.Tensor:
+        if not self.n:
+            return scaled(*tensors)
+        return torch.cat([t * getattr(self, f"scale{i}") for i, t in enumerate(tensors)], dim=-1)

@@ -11,7 +11,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
 from tamprl.data import keys
-from tamprl.policies.mlp import mlp, scaled
+from tamprl.policies.mlp import InputScale, mlp
 
 
 class AttentionModule(TensorDictModuleBase):
@@ -36,14 +36,17 @@ class MotionPolicy(TensorDictModuleBase):
     (cheaper than gathering per-sample weights for these small nets)."""
 
     def __init__(self, obs_dim: int, lidar_dim: int, attention_dim: int, action_dim: int, n_types: int,
-                 hidden: tuple[int, ...] = (64, 64)):
+                 hidden: tuple[int, ...] = (64, 64), input_scales=None):
+        """``input_scales``: per-entry scales of the observation and the LIDAR ranges
+        (see :class:`InputScale`); the attention features enter as they are."""
         super().__init__()
         self.in_keys = [keys.OBSERVATION, keys.LIDAR, keys.ATTENTION, keys.TASK]
+        self.scale = InputScale(input_scales)
         self.out_keys = [keys.ACTION]
         self.nets = nn.ModuleList(mlp(obs_dim + lidar_dim + attention_dim, action_dim, hidden) for _ in range(n_types))
 
     def controls(self, td) -> torch.Tensor:
-        x = torch.cat([scaled(td.get(keys.OBSERVATION), td.get(keys.LIDAR)), td.get(keys.ATTENTION)], dim=-1)
+        x = torch.cat([self.scale(td.get(keys.OBSERVATION), td.get(keys.LIDAR)), td.get(keys.ATTENTION)], dim=-1)
         out = torch.stack([net(x) for net in self.nets], dim=-2)  # (..., n_types, action_dim)
         task = td.get(keys.TASK).long().clamp(0, len(self.nets) - 1)
         return torch.gather(out, -2, task[..., None, None].expand(*task.shape, 1, out.shape[-1])).squeeze(-2)

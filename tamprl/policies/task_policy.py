@@ -15,7 +15,7 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 
 from tamprl.data import keys
-from tamprl.policies.mlp import mlp, scaled
+from tamprl.policies.mlp import InputScale, mlp
 
 
 class TaskPolicy(TensorDictModuleBase):
@@ -24,9 +24,10 @@ class TaskPolicy(TensorDictModuleBase):
 
     def __init__(self, obs_dim: int, goal_dim: int, n_types: int, slot_sizes: tuple[int, ...],
                  slot_used: torch.Tensor, hidden: tuple[int, ...] = (96, 96), lidar_dim: int = 0,
-                 goal_features=None, goal_features_dim: int = 0):
+                 goal_features=None, goal_features_dim: int = 0, input_scales=None):
         """``goal_features(observation, goal)``: optional domain features appended
-        unscaled (e.g. each object's displacement to its target)."""
+        unscaled (e.g. each object's displacement to its target). ``input_scales``:
+        one per-entry scale per input key (see :class:`InputScale`)."""
         super().__init__()
         self.goal_features = goal_features
         self.in_keys = [keys.OBSERVATION, keys.GOAL] + ([keys.LIDAR] if lidar_dim else [])
@@ -34,10 +35,11 @@ class TaskPolicy(TensorDictModuleBase):
         self.n_types = n_types
         self.slot_sizes = tuple(slot_sizes)
         self.register_buffer("slot_used", slot_used.clone().bool())  # (n_types, n_slots)
+        self.scale = InputScale(input_scales)
         self.trunk = mlp(obs_dim + goal_dim + lidar_dim + goal_features_dim, n_types * (1 + sum(slot_sizes)), hidden)
 
     def logits(self, td) -> torch.Tensor:
-        x = scaled(*(td.get(k) for k in self.in_keys))
+        x = self.scale(*(td.get(k) for k in self.in_keys))
         if self.goal_features is not None:
             x = torch.cat([x, self.goal_features(td.get(keys.OBSERVATION), td.get(keys.GOAL))], dim=-1)
         return self.trunk(x)

@@ -103,3 +103,15 @@ def task_features(observation: torch.Tensor, goal: torch.Tensor, n_objects: int)
 
 def task_features_dim(n_objects: int) -> int:
     return 3 * n_objects + geo.N_TARGETS
+
+
+def input_scales(n_objects: int) -> dict[str, torch.Tensor]:
+    """Per-entry input scales of the policies (``policy.input_scale: per-entry``):
+    positions and LIDAR ranges (world units, about +-10) times 0.1; heading cos/sin,
+    the gripper flag, the held one-hot and the goal's target one-hots as they are."""
+    obs = torch.full((5 + 3 * n_objects,), 0.1)
+    obs[2:5] = 1.0  # cos, sin, gripper closed
+    obs[5 + 2 * n_objects :] = 1.0  # held one-hot
+    goal = torch.full((n_objects, geo.N_TARGETS + 2), 0.1)
+    goal[:, : geo.N_TARGETS] = 1.0  # target one-hot (its x, y stay positions)
+    return {"observation": obs, "goal": goal.flatten(), "lidar": torch.full((geo.LIDAR_BEAMS,), 0.1)}
