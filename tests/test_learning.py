@@ -305,3 +305,27 @@ def test_mixed_batches_follow_the_shares_and_flag_negatives(tmp_path):
     counts = torch.bincount(batch[keys.TASK], minlength=3).tolist()
     assert counts == [50, 30, 20] and batch["negative"].sum() == 20
     assert bool((batch["negative"] == (batch[keys.TASK] == 2)).all())
+
+
+def test_fit_task_offline_compares_input_scales(tmp_path):
+    """tools/fit_task_offline.py on a task buffer of real expert plans (1 object, 12
+    plans from a task and a motion node): one table row per setting."""
+    from tamprl.nodes import MotionNode, PriorityQueue, TaskNode
+
+    q_task, q_motion = PriorityQueue(), PriorityQueue()
+    task_rb, motion_rb = B.make_buffer(20_000), B.make_buffer(20_000)
+    task = TaskNode("pickplace2d", 1, q_task, q_motion, seed=0, sample_prob=1.0)
+    motion = MotionNode(Recipe(objects=1), q_task, q_motion, task_rb, motion_rb, seed=0)
+    for _ in range(12):
+        task.step()
+        motion.step()
+    B.save_buffer(task_rb, tmp_path / "task")
+    out = subprocess.run([sys.executable, "tools/fit_task_offline.py", str(tmp_path / "task"), "--objects", "1",
+                          "--steps", "30"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    lines = out.stdout.strip().splitlines()
+    assert [ln.split()[0] for ln in lines[-2:]] == ["uniform", "per-entry"]
+    assert all(0.0 <= float(ln.split()[2].rstrip("%")) <= 100.0 for ln in lines[-2:])
+    bad = subprocess.run([sys.executable, "tools/fit_task_offline.py", str(tmp_path / "task"), "--objects", "1",
+                          "--input-scale", "log"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "known settings are per-entry, uniform" in bad.stderr

@@ -52,7 +52,7 @@ def main() -> None:
     flags = Counter(x for f in failed for x in f["flags"])
     n = args.episodes
     print(f"# {args.checkpoint}: {recipe.objects} object(s), seeds {args.seed}..{args.seed + n - 1}, "
-          f"success {100 * res.success_rate:.1f}% ({len(failed)} failed)")
+          f"success {100 * res.success_rate:.1f}% ({len(failed)} failed), distance reduced {res.distance_reduced:.1f}%")
     print(f"{'failure':<28}{'episodes':>9}{'% of all':>10}{'% of failed':>13}")
     for c in CATEGORIES:
         k = cats.get(c, 0)
@@ -65,6 +65,7 @@ def main() -> None:
               f"placed {f['placed_at_end']}/{f['goal_objects']}; last actions: {runs}")
     if args.json:
         print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "success_rate": res.success_rate,
+                          "distance_reduced": res.distance_reduced, "mean_length": res.mean_length,
                           "categories": dict(cats), "flags": dict(flags), "failed": failed}))
 
 

@@ -8,6 +8,7 @@ Each is saved with the buffer's own ``dumps``, so plain TorchRL reads it back:
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -63,12 +64,21 @@ def saved(path: str | os.PathLike) -> bool:
     return (path / "buffer_metadata.json").exists() or (path.with_name(path.name + ".old") / "buffer_metadata.json").exists()
 
 
-def load_buffer(path: str | os.PathLike, capacity: int, batch_size: int = 256) -> TensorDictReplayBuffer:
+def saved_capacity(path: str | os.PathLike) -> int:
+    """The capacity a buffer was saved with: the first dimension of any stored field
+    (the storage's own metadata). Loading needs it: TorchRL copies into a storage of
+    the same size."""
+    fields = json.loads((Path(path) / "storage" / "meta.json").read_text())
+    return next(v["shape"][0] for v in fields.values() if isinstance(v, dict) and "shape" in v)
+
+
+def load_buffer(path: str | os.PathLike, capacity: int | None = None, batch_size: int = 256) -> TensorDictReplayBuffer:
+    """A saved buffer; ``capacity`` defaults to the one it was saved with."""
     path = Path(path)
     if not path.exists() and path.with_name(path.name + ".old").exists():
         path = path.with_name(path.name + ".old")  # killed between the two renames
     if not (path / "buffer_metadata.json").exists():
         raise FileNotFoundError(f"{path}: not a saved replay buffer (no buffer_metadata.json)")
-    buffer = make_buffer(capacity, batch_size)
+    buffer = make_buffer(capacity or saved_capacity(path), batch_size)
     buffer.loads(path)
     return buffer

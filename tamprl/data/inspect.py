@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import torch
 
+from tamprl.data import buffers as B
 from tamprl.data import keys
 
 
@@ -16,9 +16,7 @@ def inspect_buffer(path: str | Path, rows: int = 3) -> str:
     path = Path(path)
     if not (path / "buffer_metadata.json").exists():
         raise FileNotFoundError(f"{path}: not a saved replay buffer (no buffer_metadata.json)")
-    # capacity: the first dimension of any stored field (the storage's own metadata)
-    fields = json.loads((path / "storage" / "meta.json").read_text())
-    capacity = next(v["shape"][0] for v in fields.values() if isinstance(v, dict) and "shape" in v)
+    capacity = B.saved_capacity(path)
     buffer = TensorDictReplayBuffer(storage=LazyMemmapStorage(capacity))
     buffer.loads(path)
     n = len(buffer)
