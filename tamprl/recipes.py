@@ -67,9 +67,10 @@ class PolicyConfig:
     kind: str = "hierarchical"  # or "flat"
     task_hidden: list[int] = field(default_factory=lambda: [96, 96])
     motion_hidden: list[int] = field(default_factory=lambda: [64, 64])
-    # How observations are normalized: "per-entry" (positions x0.1, flags and one-hots
-    # as they are) or "uniform" (everything x0.1; checkpoints saved without this key).
-    input_scale: str = "per-entry"
+    # How observations are normalized: "uniform" (everything x0.1: every shipped
+    # checkpoint, and checkpoints saved without this key) or "per-entry" (positions
+    # x0.1, flags and one-hots as they are; better offline, not yet better in closed loop).
+    input_scale: str = "uniform"
 
 
 @dataclass

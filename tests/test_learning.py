@@ -144,7 +144,9 @@ def test_per_entry_input_scale_keeps_flags_and_one_hots(tmp_path):
     checkpoint saved before the setting existed loads with the uniform x0.1 it was
     trained with, and a run folder refuses a recipe that scales differently."""
     n = 2
-    policy = build_policy(Recipe(objects=n))
+    per_entry = Recipe(objects=n)
+    per_entry.policy.input_scale = "per-entry"
+    policy = build_policy(per_entry)
     env = PickPlace2DEnv(n, seed=0)
     td = env.reset()
     obs, goal = td[keys.OBSERVATION], td[keys.GOAL]
@@ -166,7 +168,8 @@ def test_per_entry_input_scale_keeps_flags_and_one_hots(tmp_path):
     from tamprl.train import read_checkpoint
 
     with pytest.raises(ValueError, match="resume with policy.input_scale=uniform"):
-        read_checkpoint(Recipe(objects=n), run)
+        read_checkpoint(per_entry, run)
+    assert read_checkpoint(Recipe(objects=n), run) is not None  # the default is uniform
 
 
 def test_train_resume_eval_inspect(tmp_path):

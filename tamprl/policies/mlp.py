@@ -33,8 +33,9 @@ class InputScale(nn.Module):
     every entry is multiplied by POSITION_SCALE (``policy.input_scale: uniform``, what
     checkpoints from before per-entry scaling were trained with). Per-entry scales
     shrink positions and ranges only: a held flag or a target one-hot shrunk to 0.1
-    is a signal the first layer must learn large weights for, against weight decay,
-    and π_hi's object head then confused which object it holds (5 objects)."""
+    is a signal the first layer must learn large weights for, against weight decay
+    (offline, per-entry scaling halved π_hi's errors on a transfer's object at 5
+    objects; see the README for the closed-loop result)."""
 
     def __init__(self, scales: list[torch.Tensor] | None = None):
         super().__init__()
