@@ -255,6 +255,15 @@ def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects, name):
     assert res.success_rate >= 0.8 and res.distance_reduced > 75
 
 
+def test_shipped_5_object_checkpoint_evaluates():
+    """The interim 5-object tamp-feedback policy (54.5% on 200 held out): these 6
+    seeded held-out problems give 4 successes."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-tampfeedback.pt")
+    assert recipe.objects == 5 and recipe.feedback.motion and recipe.feedback.task
+    res = evaluate(policy, 5, 6, seed=2_000_000)
+    assert res.success_rate >= 0.5 and res.distance_reduced > 50
+
+
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     """SIGKILL in the middle of round 2; the same command continues from round 1's
     checkpoint and buffers."""
