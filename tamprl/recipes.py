@@ -285,6 +285,9 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if recipe.policy.input_scale not in INPUT_SCALES:
         raise RecipeError(f"{path}: policy.input_scale must be one of {', '.join(INPUT_SCALES)}, "
                           f"got {recipe.policy.input_scale!r}")
+    if recipe.policy.kind == "gaussian" and recipe.policy.input_scale != "uniform":
+        raise RecipeError(f"{path}: policy.input_scale {recipe.policy.input_scale!r}: the gaussian (PPO) policy "
+                          "scales its inputs uniformly; leave policy.input_scale at 'uniform'")
     if recipe.policy.kind not in ("hierarchical", "flat", "gaussian"):
         raise RecipeError(f"{path}: policy.kind must be 'hierarchical', 'flat' or 'gaussian', got {recipe.policy.kind!r}")
     if recipe.train.algorithm not in ("imitation", "ppo"):

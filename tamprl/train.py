@@ -168,7 +168,7 @@ def read_checkpoint(recipe: Recipe, run_dir: str | Path) -> dict | None:
     if state.get("recipe", {}).get("objects") != recipe.objects:
         raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {recipe.objects}")
     saved = _with_legacy_defaults(state.get("recipe", {}))["policy"]["input_scale"]
-    if saved != recipe.policy.input_scale and recipe.policy.kind != "gaussian":  # PPO's net scales uniformly
+    if saved != recipe.policy.input_scale:
         raise ValueError(f"{ck}: the policy was trained with policy.input_scale {saved!r}, the recipe says "
                          f"{recipe.policy.input_scale!r}; resume with policy.input_scale={saved}")
     return state

@@ -137,6 +137,8 @@ def test_recipe_errors_name_file_and_key(tmp_path):
     assert r.train.rounds == 7 and r.train.task_lr == 0.01
     with pytest.raises(RecipeError, match="policy.input_scale must be one of per-entry, uniform, got 'log'"):
         load_recipe("recipes/smoke.yaml", ["policy.input_scale=log"])
+    with pytest.raises(RecipeError, match="gaussian .PPO. policy scales its inputs uniformly"):
+        load_recipe("recipes/pickplace2d-1obj-ppo.yaml", ["policy.input_scale=per-entry"])
 
 
 def test_per_entry_input_scale_keeps_flags_and_one_hots(tmp_path):

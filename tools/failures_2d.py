@@ -57,8 +57,8 @@ def main() -> None:
     for c in CATEGORIES:
         k = cats.get(c, 0)
         print(f"{c:<28}{k:>9}{100 * k / n:>9.1f}%{100 * k / max(len(failed), 1):>12.1f}%")
-    print(f"{'(flag) ' + FLAGS[0]:<28}{flags.get(FLAGS[0], 0):>9}")
-    print(f"{'(flag) ' + FLAGS[1]:<28}{flags.get(FLAGS[1], 0):>9}")
+    for flag in FLAGS:
+        print(f"{'(flag) ' + flag:<28}{flags.get(flag, 0):>9}")
     for f in failed[: args.show]:
         runs = ", ".join(f"{name}{p} x{k}" for name, p, k in f["last_runs"])
         print(f"  seed {f['seed']}: {f['category']}{' [' + ', '.join(f['flags']) + ']' if f['flags'] else ''}; "

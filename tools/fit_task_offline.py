@@ -36,6 +36,7 @@ def main() -> None:
 
     from tamprl.data import buffers as B
     from tamprl.data import keys
+    from tamprl.domains.pickplace2d.features import SCHEMA_INDEX
     from tamprl.objectives import TaskImitationLoss
     from tamprl.recipes import INPUT_SCALES, Recipe
     from tamprl.train import build_policy
@@ -51,7 +52,6 @@ def main() -> None:
     train, val = data[~held_out], data[held_out]
     print(f"# {args.buffer}: {len(data)} rows, {len(train)} train / {len(val)} held out, {args.steps} steps")
     print(f"{'input_scale':<12}{'val loss':>10}{'action acc':>12}{'type acc':>10}{'transfer obj':>14}{'transfer targ':>15}")
-    rows = {}
     for setting in settings:
         torch.manual_seed(args.seed)
         recipe = Recipe(objects=args.objects)
@@ -73,11 +73,10 @@ def main() -> None:
             logits = pol.logits(val)
             type_acc = (pol.heads(logits)[0].argmax(-1) == task).float().mean().item()
             forced = pol.heads(logits, task)
-            tr = task == 1  # transfer rows
+            tr = task == SCHEMA_INDEX["transfer"]
             obj = (forced[1].argmax(-1)[tr] == params[tr, 0]).float().mean().item()
             targ = (forced[2].argmax(-1)[tr] == params[tr, 1]).float().mean().item()
-        rows[setting] = (res["loss_task"].item(), res["accuracy_task"].item(), type_acc, obj, targ)
-        r = rows[setting]
+        r = (res["loss_task"].item(), res["accuracy_task"].item(), type_acc, obj, targ)
         print(f"{setting:<12}{r[0]:>10.4f}{100 * r[1]:>11.1f}%{100 * r[2]:>9.1f}%{100 * r[3]:>13.1f}%{100 * r[4]:>14.1f}%")
 
 

@@ -18,7 +18,7 @@ def run(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=Non
     if kind == "ray":  # the training actor owns the Trainer
         from tamprl.runtime.ray_runtime import run_ray
 
-        return run_ray(recipe, run_dir, progress=progress, verbose=verbose, logger=logger, trainer=trainer)
+        return run_ray(recipe, run_dir, progress=progress, verbose=verbose, logger=logger)
     trainer = trainer or Trainer(recipe, run_dir, progress=progress, verbose=verbose)
     if kind == "rounds":
         return trainer.run(logger=logger)

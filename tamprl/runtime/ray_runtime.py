@@ -227,13 +227,10 @@ def _start_ray(address: str, task_nodes: int, motion_nodes: int, explore_nodes: 
         ray.init(num_cpus=max(os.cpu_count() or 1, need), **kwargs)
 
 
-def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None, trainer=None) -> list[dict]:
-    """``trainer``, when given, is closed and then told where the run ended: the
-    training actor builds the Trainer that trains (with the buffers and checkpoint)."""
+def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None) -> list[dict]:
+    """The training actor builds the only Trainer (with the buffers and checkpoint)."""
     import ray
 
-    if trainer is not None:
-        trainer.close()
     rt = recipe.runtime
     _start_ray(rt.ray_address, rt.task_nodes, rt.motion_nodes,
                recipe.exploration.nodes if recipe.feedback.task else 0)
@@ -266,8 +263,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     pending = {}  # ObjectRef -> (kind, index, row refs)
     unsaved: dict[int, tuple] = {}  # row batches the training actor got since its checkpoint
     seq = state["last_seq"]  # row batches are numbered across sessions of the run
-    # which start of the training actor we talk to, and the counters it had reached
-    live = {"incarnation": state["incarnation"], "version": version, "train_steps": state["train_steps"]}
+    live = {"incarnation": state["incarnation"]}  # which start of the training actor we talk to
 
     def submit(kind, i):
         if kind == "task":
@@ -292,7 +288,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
         while True:
             try:
                 live["incarnation"] = ray.get(learner.state.remote())["incarnation"]
-                ray.get(learner.resume_counters.remote(live["version"], live["train_steps"]))
+                ray.get(learner.resume_counters.remote(version, train_steps))
                 break
             except ray.exceptions.RayActorError:
                 time.sleep(0.5)  # still restarting
@@ -352,12 +348,11 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                     step_out, published, buffer_size = out
                     if step_out["incarnation"] != live["incarnation"]:  # it restarted since we last looked
                         resend()
-                    train_steps = live["train_steps"] = max(step_out["steps"], live["train_steps"])
+                    train_steps = max(step_out["steps"], train_steps)  # a restarted actor may lag behind
                     if "trained" in step_out:
                         last_losses = {k: v for k, v in step_out.items() if k.startswith(("loss", "accuracy"))}
                     if published is not None:
                         version, weights_state = published
-                        live["version"] = version
                         readers = (motions if recipe.feedback.motion else []) + explorers
                         if readers and version != sent_version:
                             shared = ray.put(weights_state)
@@ -394,8 +389,6 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
         bar.close()
         for a in tasks + motions + explorers + [learner]:
             ray.kill(a, no_restart=True)
-    if trainer is not None:  # what the CLI reports
-        trainer.history, trainer.round = history, len(history)
     return history
 
 
