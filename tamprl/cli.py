@@ -171,8 +171,10 @@ def _eval_main(argv: list[str]) -> int:
     parser.add_argument("--targets", default="row", metavar="LAYOUT",
                         help="target layout: row (training) or edges (the moved-targets generalization test)")
     args = parser.parse_args(argv)
+    from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.train import evaluate, load_policy
 
+    small_net_cpu_mode()
     try:
         policy, recipe = load_policy(args.checkpoint)
     except (ValueError, FileNotFoundError) as exc:

@@ -29,6 +29,7 @@ from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.env import PickPlace2DEnv, goal_dim, obs_dim
 from tamprl.objectives import MotionImitationLoss, TaskImitationLoss
 from tamprl.policies import FlatPolicy, HierarchicalPolicy, MotionPolicy, TaskPolicy
+from tamprl.policies.cpu import small_net_cpu_mode
 from tamprl.policies.motion_policy import AttentionModule
 from tamprl.recipes import Recipe
 
@@ -174,30 +175,30 @@ def read_checkpoint(recipe: Recipe, run_dir: str | Path) -> dict | None:
     return state
 
 
+def adam(params, lr: float, weight_decay: float) -> torch.optim.Adam:
+    # fused: one kernel over all parameters instead of ~10 tensor ops per parameter;
+    # on these small nets the optimizer step is 3x cheaper (0.3 vs 1.0 ms for π_lo).
+    return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
+
+
 class Trainer:
     def __init__(self, recipe: Recipe, run_dir: str | Path, progress: bool = True, verbose: bool = True):
         self.recipe = recipe
         self.run_dir = Path(run_dir)
         self.progress = progress  # progress bars
         self.verbose = verbose  # one summary line per round
-        # These MLPs gain nothing from intra-op threads; one thread leaves the other
-        # cores to the simulator and the planner.
-        torch.set_num_threads(1)
+        small_net_cpu_mode()
         torch.manual_seed(recipe.seed)
         self.policy = build_policy(recipe)
         if isinstance(self.policy, HierarchicalPolicy):
             self.task_loss = TaskImitationLoss(self.policy.task_policy)
             self.motion_loss = MotionImitationLoss(self.policy.motion_policy)
             t = recipe.train
-            self.task_opt = torch.optim.Adam(self.policy.task_policy.parameters(), lr=t.task_lr, weight_decay=t.task_l2)
-            self.motion_opt = torch.optim.Adam(
-                self.policy.motion_policy.parameters(), lr=t.motion_lr, weight_decay=t.motion_l2
-            )
+            self.task_opt = adam(self.policy.task_policy.parameters(), t.task_lr, t.task_l2)
+            self.motion_opt = adam(self.policy.motion_policy.parameters(), t.motion_lr, t.motion_l2)
         else:
             self.task_loss = None
-            self.motion_opt = torch.optim.Adam(
-                self.policy.parameters(), lr=recipe.train.motion_lr, weight_decay=recipe.train.motion_l2
-            )
+            self.motion_opt = adam(self.policy.parameters(), recipe.train.motion_lr, recipe.train.motion_l2)
         d = recipe.train.ema_decay
         self.ema = AveragedModel(self.policy, multi_avg_fn=_ema_with_warmup(d)) if d > 0 else None
         cap = recipe.buffers.capacity

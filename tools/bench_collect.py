@@ -103,7 +103,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
-    torch.set_num_threads(1)
+    from tamprl.policies.cpu import small_net_cpu_mode
+
+    small_net_cpu_mode()
     cores = os.cpu_count()
     print(f"Table 1: expert supervision (collector + TAMP expert + MuJoCo, state observations), "
           f"median of {args.repeats} repeats of {args.episodes} episodes; {cores} cores here")

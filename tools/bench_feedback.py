@@ -39,7 +39,9 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
-    torch.set_num_threads(1)
+    from tamprl.policies.cpu import small_net_cpu_mode
+
+    small_net_cpu_mode()
 
     from tamprl.domains.pickplace2d.world import sample_problem
     from tamprl.tamp.feedback import PolicyWarmStart

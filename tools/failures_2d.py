@@ -36,7 +36,9 @@ def main() -> None:
     from tamprl.domains.pickplace2d.failures import CATEGORIES, FLAGS, classify
     from tamprl.train import evaluate, load_policy
 
-    torch.set_num_threads(1)
+    from tamprl.policies.cpu import small_net_cpu_mode
+
+    small_net_cpu_mode()
     policy, recipe = load_policy(args.checkpoint)
     if recipe.policy.kind != "hierarchical":
         raise SystemExit(f"{args.checkpoint}: policy.kind is {recipe.policy.kind!r}; the categories read π_hi's "

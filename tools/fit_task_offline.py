@@ -41,7 +41,9 @@ def main() -> None:
     from tamprl.recipes import INPUT_SCALES, Recipe
     from tamprl.train import build_policy
 
-    torch.set_num_threads(1)
+    from tamprl.policies.cpu import small_net_cpu_mode
+
+    small_net_cpu_mode()
     settings = [s.strip() for s in args.input_scale.split(",") if s.strip()]
     for s in settings:
         if s not in INPUT_SCALES:

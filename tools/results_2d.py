@@ -59,7 +59,9 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     import torch
 
-    torch.set_num_threads(1)
+    from tamprl.policies.cpu import small_net_cpu_mode
+
+    small_net_cpu_mode()
     from tamprl.train import evaluate, load_policy
 
     rows = []

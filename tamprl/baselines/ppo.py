@@ -11,6 +11,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from tamprl.policies.cpu import small_net_cpu_mode
 from tamprl.recipes import Recipe
 
 
@@ -29,7 +30,7 @@ class PPOTrainer:
 
         self.recipe, self.run_dir = recipe, Path(run_dir)
         self.progress, self.verbose = progress, verbose
-        torch.set_num_threads(1)
+        small_net_cpu_mode()
         torch.manual_seed(recipe.seed)
         p = recipe.ppo
         n = recipe.objects

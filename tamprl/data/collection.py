@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from tamprl.data import buffers as B
 from tamprl.data import keys
+from tamprl.policies.cpu import small_net_cpu_mode
 
 
 def make_env(n_objects: int, seed: int, pixels: bool = False, pixel_size: int = 80, reward: str = "progress",
@@ -37,7 +38,7 @@ def make_expert(domain: str, n_objects: int, action_noise: float, seed: int, run
     from tamprl.tamp.expert import ExpertPolicy
     from tamprl.tamp.run import make_solver
 
-    torch.set_num_threads(1)
+    small_net_cpu_mode()
     log = RunLog(run_dir) if run_dir is not None else None
     return ExpertPolicy(make_solver(domain), n_objects, action_noise=action_noise, seed=seed, run_log=log, node=node)
 

@@ -23,6 +23,7 @@ from tensordict import TensorDict
 
 from tamprl.data import keys
 from tamprl.nodes.messages import TaskRequest
+from tamprl.policies.cpu import small_net_cpu_mode
 
 # Why a proposal was rejected (the ``reason`` of a negative row and of a request).
 PRECONDITION, PREMATURE, DELAYED, UNFINISHED = "precondition", "premature", "delayed", "unfinished"
@@ -39,7 +40,7 @@ class ExplorationNode:
         from tamprl.domains import get_domain
         from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 
-        torch.set_num_threads(1)
+        small_net_cpu_mode()
         self.recipe = recipe
         self.cfg = recipe.exploration
         self.domain = get_domain(recipe.domain)

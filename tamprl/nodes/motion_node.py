@@ -19,6 +19,7 @@ import torch
 
 from tamprl.data import buffers as B
 from tamprl.nodes.messages import TaskRequest
+from tamprl.policies.cpu import small_net_cpu_mode
 from tamprl.tamp.solver import TAMPStats
 
 MAX_REPLANS = 8  # a request that failed this often is dropped (the sampler moves on)
@@ -34,7 +35,7 @@ class MotionNode:
         from tamprl.tamp.expert import ExpertPolicy
         from tamprl.tamp.run import make_solver
 
-        torch.set_num_threads(1)
+        small_net_cpu_mode()
         self.recipe = recipe
         self.solver = make_solver(recipe.domain)
         self.domain = self.solver.domain

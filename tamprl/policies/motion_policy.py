@@ -32,8 +32,9 @@ class AttentionModule(TensorDictModuleBase):
 
 
 class MotionPolicy(TensorDictModuleBase):
-    """One control MLP per schema; every net runs and the chosen one's output is kept
-    (cheaper than gathering per-sample weights for these small nets)."""
+    """One control MLP per schema. On a batch every net runs and the chosen one's output
+    is kept (cheaper than gathering per-sample weights for these small nets); a single
+    row runs only its own net."""
 
     def __init__(self, obs_dim: int, lidar_dim: int, attention_dim: int, action_dim: int, n_types: int,
                  hidden: tuple[int, ...] = (64, 64), input_scales=None):
@@ -47,8 +48,10 @@ class MotionPolicy(TensorDictModuleBase):
 
     def controls(self, td) -> torch.Tensor:
         x = torch.cat([self.scale(td.get(keys.OBSERVATION), td.get(keys.LIDAR)), td.get(keys.ATTENTION)], dim=-1)
-        out = torch.stack([net(x) for net in self.nets], dim=-2)  # (..., n_types, action_dim)
         task = td.get(keys.TASK).long().clamp(0, len(self.nets) - 1)
+        if task.numel() == 1:  # one env stepping (rollouts, warm starts): only its schema's net
+            return self.nets[int(task)](x)
+        out = torch.stack([net(x) for net in self.nets], dim=-2)  # (..., n_types, action_dim)
         return torch.gather(out, -2, task[..., None, None].expand(*task.shape, 1, out.shape[-1])).squeeze(-2)
 
     def forward(self, td):

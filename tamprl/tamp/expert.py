@@ -133,11 +133,11 @@ class ExpertPolicy(TensorDictModuleBase):
         return None, state
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        flat = tensordict.reshape(-1)
-        obs = flat[keys.OBSERVATION].cpu().numpy()
-        goal = flat[keys.GOAL].cpu().numpy()
-        steps = flat["step_count"].reshape(-1).cpu().numpy()
-        seeds = flat[keys.PROBLEM_SEED].reshape(-1).cpu().numpy()
+        # the batch flattened, key by key (a TensorDict reshape costs more than the rest of a step)
+        obs = tensordict.get(keys.OBSERVATION).reshape(-1, tensordict.get(keys.OBSERVATION).shape[-1]).cpu().numpy()
+        goal = tensordict.get(keys.GOAL).reshape(len(obs), -1).cpu().numpy()
+        steps = tensordict.get("step_count").reshape(-1).cpu().numpy()
+        seeds = tensordict.get(keys.PROBLEM_SEED).reshape(-1).cpu().numpy()
         B = len(obs)
         action = np.zeros((B, 4), np.float32)
         task = np.zeros(B, np.int64)

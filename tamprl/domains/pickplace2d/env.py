@@ -18,7 +18,7 @@ from tamprl.rendering import make_renderer
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.sim import TRACK_SPEED_MARGIN, PickPlaceSim
 from tamprl.domains.pickplace2d.symbolic import check_object_count, object_names, target_names
-from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, goal_satisfied, sample_problem
+from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, sample_problem
 
 # Action in [-1, 1]^4 -> (vx, vy, vtheta) up to the tracker's limits, grip > 0 closes.
 V_LIM = TRACK_SPEED_MARGIN * geo.MAX_STEP / geo.CONTROL_DT
@@ -156,6 +156,12 @@ class PickPlace2DEnv(EnvBase):
         self.sim.reset(w.robot, w.obj_pos, gripper_closed=w.held is not None)
         self.sim.show_targets(w.targets)
         self._goal_vec = encode_goal(problem.goal, self.n_objects, w.targets)
+        self._goal_t = torch.from_numpy(self._goal_vec)
+        self._seed_t = torch.tensor([-1 if problem.seed is None else problem.seed])
+        # the goal as index arrays, for the per-step distance and success tests
+        targs = target_names()
+        self._goal_obj = np.array([int(o[3:]) for o in problem.goal], dtype=np.int64)
+        self._goal_xy = np.array([w.targets[targs.index(t)] for t in problem.goal.values()]).reshape(-1, 2)
         self._steps = 0
         self._dist = self._goal_distance()
         self._reach = self._reach_distance()
@@ -172,18 +178,18 @@ class PickPlace2DEnv(EnvBase):
             if reach is not None and self._reach is not None:
                 reward += self._reach - reach
             self._reach = reach
-            if goal_satisfied(self.sim.state()["obj_pos"], self.problem.goal, self.problem.world.targets):
+            if (self._goal_distances() <= geo.OBJ_RADIUS).all():  # goal_satisfied
                 reward += SUCCESS_BONUS
         return self._observe(reward=reward)
 
     # -- helpers --
+    def _goal_distances(self, obj_pos: np.ndarray | None = None) -> np.ndarray:
+        """Each goal object's distance to its target, in the goal's order."""
+        obj = self.sim.object_positions() if obj_pos is None else obj_pos
+        return np.sqrt(((obj[self._goal_obj] - self._goal_xy) ** 2).sum(-1))
+
     def _goal_distance(self) -> float:
-        targs = target_names()
-        obj = self.sim.state()["obj_pos"]
-        return float(
-            sum(np.linalg.norm(obj[int(o[3:])] - self.problem.world.targets[targs.index(t)])
-                for o, t in self.problem.goal.items())
-        )
+        return float(self._goal_distances().sum())
 
     def _reach_distance(self) -> float | None:
         """Grasp point to the nearest object off its target, while nothing is held."""
@@ -205,31 +211,34 @@ class PickPlace2DEnv(EnvBase):
             )
         )
 
-    def observation_vector(self) -> np.ndarray:
-        st = self.sim.state()
-        held = np.zeros(self.n_objects, dtype=np.float32)
+    def observation_vector(self, obj_pos: np.ndarray | None = None) -> np.ndarray:
+        n = self.n_objects
+        out = np.zeros(obs_dim(n), dtype=np.float32)
+        x, y, th = self.sim.robot_pose()
+        out[:5] = x, y, np.cos(th), np.sin(th), float(self.sim.gripper_closed)
+        out[5 : 5 + 2 * n] = (self.sim.object_positions() if obj_pos is None else obj_pos).ravel()
         h = self.sim.held_object()
         if h is not None:
-            held[h] = 1.0
-        x, y, th = st["robot_pose"]
-        return np.concatenate(
-            [[x, y, np.cos(th), np.sin(th), float(st["gripper_closed"])], st["obj_pos"].ravel(), held]
-        ).astype(np.float32)
+            out[5 + 2 * n + h] = 1.0
+        return out
 
     def _observe(self, reward: float | None) -> TensorDictBase:
-        success = goal_satisfied(self.sim.state()["obj_pos"], self.problem.goal, self.problem.world.targets)
+        obj_pos = self.sim.object_positions()
+        # goal_satisfied, on index arrays: this runs every step
+        success = bool((self._goal_distances(obj_pos) <= geo.OBJ_RADIUS).all())
         truncated = (not success) and self._steps >= self.max_steps
+        flags = torch.tensor([[success], [success or truncated], [success], [truncated]])
         out = {
-            keys.OBSERVATION: torch.from_numpy(self.observation_vector()),
+            keys.OBSERVATION: torch.from_numpy(self.observation_vector(obj_pos)),
             keys.LIDAR: torch.from_numpy(self.sim.lidar().astype(np.float32)),
-            keys.GOAL: torch.from_numpy(self._goal_vec.copy()),
-            keys.PROBLEM_SEED: torch.tensor([-1 if self.problem.seed is None else self.problem.seed]),
+            keys.GOAL: self._goal_t.clone(),
+            keys.PROBLEM_SEED: self._seed_t.clone(),
             "step_count": torch.tensor([self._steps]),
-            keys.SUCCESS: torch.tensor([success]),
+            keys.SUCCESS: flags[0],
             **({keys.PIXELS: torch.from_numpy(self.render())} if self._renderer is not None else {}),
-            "done": torch.tensor([success or truncated]),
-            "terminated": torch.tensor([success]),
-            "truncated": torch.tensor([truncated]),
+            "done": flags[1],
+            "terminated": flags[2],
+            "truncated": flags[3],
         }
         if reward is not None:
             out["reward"] = torch.tensor([reward], dtype=torch.float32)

@@ -165,10 +165,24 @@ class PickPlaceSim:
         about 2*OBJ_RADIUS closed on an object)."""
         return {
             "robot_pose": self._robot_pose(wrap=True),
-            "obj_pos": self.data.qpos[self._q_obj[:, :2]].copy(),
+            "obj_pos": self.object_positions(),
             "gripper_closed": bool(self._gripper_closed),
             "finger_gap": self._finger_gap(),
         }
+
+    # The per-step reads of the env's observation, without the dict of state().
+    def robot_pose(self) -> np.ndarray:
+        """(3,), theta wrapped to [-pi, pi)."""
+        return self._robot_pose(wrap=True)
+
+    def object_positions(self) -> np.ndarray:
+        """(n, 2) object centres (a copy)."""
+        return self.data.qpos[self._q_obj[:, :2]]
+
+    @property
+    def gripper_closed(self) -> bool:
+        """The last gripper command."""
+        return bool(self._gripper_closed)
 
     def _robot_pose(self, wrap: bool = False) -> np.ndarray:
         pose = self.data.qpos[self._q_robot].copy()
