@@ -37,3 +37,22 @@ def test_failures_tool_refuses_a_flat_policy(tmp_path):
     out = subprocess.run([sys.executable, "tools/failures_2d.py", str(ck), "--episodes", "1"], capture_output=True,
                          text=True, timeout=120)
     assert out.returncode != 0 and "only hierarchical checkpoints" in out.stderr
+
+
+def test_failures_tool_says_whose_fault_a_stuck_transfer_is():
+    # Shipped 5-object policy, seeds 2000019-2000025 (inspected by hand): in 19 the
+    # object sits 0.02 from its target (transfer done) and π_hi never switches to place;
+    # 22 flips the transfer's object slot between two objects; in 24 π_lo stalls 1.0
+    # short of the target, in 25 0.29 short; 20, 21 and 23 succeed.
+    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d-5obj-tampfeedback.pt",
+                          "--episodes", "7", "--seed", "2000019", "--json"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    by_seed = {f["seed"]: f for f in res["failed"]}
+    assert set(by_seed) == {2000019, 2000022, 2000024, 2000025}
+    assert by_seed[2000022]["category"] == "dithering" and by_seed[2000022]["detail"] is None
+    assert by_seed[2000019]["detail"] == "at the target, no switch to place" and by_seed[2000019]["gap_to_target"] < 0.1
+    for seed in (2000024, 2000025):
+        assert by_seed[seed]["category"] == "stuck in transfer"
+        assert by_seed[seed]["detail"] == "stopped short of the target" and by_seed[seed]["gap_to_target"] > 0.1
+    assert res["transfer_details"] == {"at the target, no switch to place": 1, "stopped short of the target": 2}

@@ -258,7 +258,7 @@ def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects, name):
 
 
 def test_shipped_5_object_checkpoint_evaluates():
-    """The interim 5-object tamp-feedback policy (54.5% on 200 held out): these 6
+    """The interim 5-object tamp-feedback policy (71.5% on 200 held out): these 6
     seeded held-out problems give 4 successes."""
     policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-tampfeedback.pt")
     assert recipe.objects == 5 and recipe.feedback.motion and recipe.feedback.task

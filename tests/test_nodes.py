@@ -193,3 +193,21 @@ def test_recipes_extend_a_parent_and_override_section_by_section(tmp_path):
     (tmp_path / "c.yaml").write_text("extends: nowhere.yaml\n")
     with pytest.raises(RecipeError, match="nowhere.yaml"):
         load_recipe(tmp_path / "c.yaml")
+
+
+def test_exploration_counts_carry_over_restarts_and_resumes():
+    """The exploration throttle compares episodes with plans; plans resume from the last
+    round, so episodes must too, and a restarted explorer's zeroed counters must not
+    reopen the throttle."""
+    from tamprl.runtime.totals import RestartingCounts, explore_base
+
+    row = {"explore_episodes": 536, "explore_negatives": 2717, "explore_transitions": 110762, "refined_plans": 1074}
+    base = explore_base(row)
+    assert base == {"episodes": 536, "negatives": 2717}  # the driver counts transitions itself
+    counts = RestartingCounts(base)
+    counts.update({"episodes": 3, "negatives": 10})
+    counts.update({"episodes": 5, "negatives": 12})
+    assert counts.totals() == {"episodes": 541, "negatives": 2729}
+    counts.update({"episodes": 1, "negatives": 0})  # the actor restarted
+    assert counts.totals() == {"episodes": 542, "negatives": 2729}
+    assert RestartingCounts().totals() == {}

@@ -1,6 +1,8 @@
 """Why a 2D checkpoint's held-out episodes fail: each failed episode's category
 (dithering between abstract actions, stuck in one schema, too slow) and flags (an
-object pushed out of place, a placed object picked up again), as a table.
+object pushed out of place, a placed object picked up again), as a table. A stuck
+transfer is split by whose fault it is: π_hi not switching to place at the target,
+or π_lo stopping short of it.
 
     python tools/failures_2d.py assets/checkpoints/pickplace2d-2obj.pt [--episodes 300] \
         [--seed 2000000] [--json] [--show 5]
@@ -33,10 +35,9 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     import torch
 
-    from tamprl.domains.pickplace2d.failures import CATEGORIES, FLAGS, classify
-    from tamprl.train import evaluate, load_policy
-
+    from tamprl.domains.pickplace2d.failures import CATEGORIES, FLAGS, TRANSFER_DETAILS, classify
     from tamprl.policies.cpu import small_net_cpu_mode
+    from tamprl.train import evaluate, load_policy
 
     small_net_cpu_mode()
     policy, recipe = load_policy(args.checkpoint)
@@ -55,20 +56,25 @@ def main() -> None:
     n = args.episodes
     print(f"# {args.checkpoint}: {recipe.objects} object(s), seeds {args.seed}..{args.seed + n - 1}, "
           f"success {100 * res.success_rate:.1f}% ({len(failed)} failed), distance reduced {res.distance_reduced:.1f}%")
-    print(f"{'failure':<28}{'episodes':>9}{'% of all':>10}{'% of failed':>13}")
+    print(f"{'failure':<46}{'episodes':>9}{'% of all':>10}{'% of failed':>13}")
     for c in CATEGORIES:
         k = cats.get(c, 0)
-        print(f"{c:<28}{k:>9}{100 * k / n:>9.1f}%{100 * k / max(len(failed), 1):>12.1f}%")
+        print(f"{c:<46}{k:>9}{100 * k / n:>9.1f}%{100 * k / max(len(failed), 1):>12.1f}%")
+    details = Counter(f["detail"] for f in failed if f["detail"])
+    for d in TRANSFER_DETAILS:
+        print(f"{'  transfer: ' + d:<46}{details.get(d, 0):>9}")
     for flag in FLAGS:
-        print(f"{'(flag) ' + flag:<28}{flags.get(flag, 0):>9}")
+        print(f"{'(flag) ' + flag:<46}{flags.get(flag, 0):>9}")
     for f in failed[: args.show]:
         runs = ", ".join(f"{name}{p} x{k}" for name, p, k in f["last_runs"])
-        print(f"  seed {f['seed']}: {f['category']}{' [' + ', '.join(f['flags']) + ']' if f['flags'] else ''}; "
+        detail = f" ({f['detail']}, {f['gap_to_target']:.2f} away)" if f["detail"] else ""
+        print(f"  seed {f['seed']}: {f['category']}{detail}{' [' + ', '.join(f['flags']) + ']' if f['flags'] else ''}; "
               f"placed {f['placed_at_end']}/{f['goal_objects']}; last actions: {runs}")
     if args.json:
         print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "success_rate": res.success_rate,
                           "distance_reduced": res.distance_reduced, "mean_length": res.mean_length,
-                          "categories": dict(cats), "flags": dict(flags), "failed": failed}))
+                          "categories": dict(cats), "transfer_details": dict(details), "flags": dict(flags),
+                          "failed": failed}))
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from tqdm import tqdm
 from tamprl.nodes import ExplorationNode, MotionNode, PriorityQueue, TaskNode, WeightStore
 from tamprl.nodes.exploration_node import exploration_allowed
 from tamprl.nodes.training_node import TrainingNode
-from tamprl.runtime.totals import explore_totals, motion_totals
+from tamprl.runtime.totals import RestartingCounts, explore_base, explore_totals, motion_totals
 
 ROWS_PER_STEP = 2  # what a motion or exploration actor's step returns: result, {buffer: rows}
 
@@ -252,11 +252,12 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     explorers = [explore_cls.remote(recipe, q_task, seed * 107 + i, f"explore-{i}", run_dir)
                  for i in range(recipe.exploration.nodes if recipe.feedback.task else 0)]
     node_stats = [dict(actions=0, warm_actions=0, sco_iterations=0, refine_s=0.0) for _ in motions]
-    explore_stats = [{} for _ in explorers]
     history = state["history"]
     # Totals count on across sessions of a run (and the training throttle compares
-    # steps with plans, so both must resume together).
+    # steps with plans, so both must resume together; the exploration throttle compares
+    # episodes with plans, so those too).
     last_row = history[-1] if history else {}
+    explore_stats = [RestartingCounts(explore_base(last_row) if i == 0 else None) for i in range(len(explorers))]
     counts = {k: last_row.get(k, 0) for k in ("task_plans", "refined_plans", "refine_failures", "transitions",
                                               "restarts", "explore_transitions")}
     version, last_losses, buffer_size, train_steps = state["weights_version"], {}, state["buffer"], state["train_steps"]
@@ -278,7 +279,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     parked: set[int] = set()  # exploration nodes waiting for the motion nodes
 
     def explore_allowed() -> bool:
-        episodes = sum(n.get("episodes", 0) for n in explore_stats)
+        episodes = sum(n.totals().get("episodes", 0) for n in explore_stats)
         return exploration_allowed(recipe.exploration, episodes, counts["refined_plans"])
 
     def resend():
@@ -340,7 +341,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                         seq += 1
                         unsaved[seq] = rows
                         learner.extend.remote(seq, rows)
-                    explore_stats[i] = out["node_stats"]
+                    explore_stats[i].update(out["node_stats"])
                     if not explore_allowed():
                         parked.add(i)  # resubmitted once the motion nodes catch up
                         continue
@@ -379,7 +380,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 stats.update(motion_totals(node_stats))
                 minutes = (time.perf_counter() - start) / 60.0
                 stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
-                stats.update(explore_totals(explore_stats))
+                stats.update(explore_totals([n.totals() for n in explore_stats]))
                 row = _end_round(learner, stats, time.perf_counter() - start, len(history) + 1, seq, resend)
                 unsaved.clear()
                 history.append(row)

@@ -13,6 +13,7 @@ import numpy as np
 
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.execute import TRANSFER_DONE_TOL
 from tamprl.domains.pickplace2d.features import SCHEMA_NAMES
 from tamprl.domains.pickplace2d.symbolic import target_names
 
@@ -24,12 +25,17 @@ PUSHED_TOTAL = 0.5  # total pushed displacement that counts as knocking it out o
 
 CATEGORIES = ("dithering", *(f"stuck in {s}" for s in SCHEMA_NAMES), "slow")
 FLAGS = ("pushed", "regrasped a placed object")
+# A stuck transfer is one policy's fault or the other's: the object is at its target
+# (the postcondition holds) and π_hi never switches to place, or π_lo stopped short.
+TRANSFER_DETAILS = ("at the target, no switch to place", "stopped short of the target")
 
 
 def classify(roll, problem, n_objects: int) -> dict:
     """One failed episode (a rollout TensorDict of the hierarchical policy): its
-    category (one of :data:`CATEGORIES`), the :data:`FLAGS` that hold, and the
-    abstract-action runs at the end (what it was doing)."""
+    category (one of :data:`CATEGORIES`), the :data:`FLAGS` that hold, the
+    abstract-action runs at the end (what it was doing) and, for a stuck transfer,
+    which of :data:`TRANSFER_DETAILS` it is and the carried object's distance to the
+    transfer's target."""
     task = roll[keys.TASK].reshape(-1).numpy()
     params = roll[keys.TASK_PARAMS].reshape(len(task), -1).numpy()
     choice = [(int(t), *map(int, p)) for t, p in zip(task, params)]
@@ -66,6 +72,12 @@ def classify(roll, problem, n_objects: int) -> dict:
         flags.append("pushed")
     if regrasp:
         flags.append("regrasped a placed object")
+    detail, gap = None, None
+    if category == "stuck in transfer":
+        _, o, t = runs[-1][0]
+        gap = float(np.linalg.norm(obj[-1, o] - targets[t]))
+        detail = TRANSFER_DETAILS[0] if gap < TRANSFER_DONE_TOL else TRANSFER_DETAILS[1]
     return {"category": category, "flags": flags, "switches_at_end": int(switches),
+            "detail": detail, "gap_to_target": gap,
             "last_runs": [(SCHEMA_NAMES[c[0]], list(c[1:]), n) for c, n in runs[-4:]],
             "placed_at_end": int(placed[-1].sum()), "goal_objects": len(problem.goal)}
