@@ -72,12 +72,14 @@ def training_state(checkpoint: str, fused: bool = False):
     state = torch.load(checkpoint, weights_only=False)
     policy.load_state_dict(state.get("train_policy", state["policy"]))
     t = recipe.train
-    task_opt = torch.optim.Adam(policy.task_policy.parameters(), lr=t.task_lr, weight_decay=t.task_l2, fused=fused)
-    motion_opt = torch.optim.Adam(policy.motion_policy.parameters(), lr=t.motion_lr, weight_decay=t.motion_l2,
-                                  fused=fused)
+    task_opt = torch.optim.Adam(policy.task_policy.parameters(), lr=t.task_lr, weight_decay=t.task_l2)
+    motion_opt = torch.optim.Adam(policy.motion_policy.parameters(), lr=t.motion_lr, weight_decay=t.motion_l2)
     if "motion_opt" in state:
         motion_opt.load_state_dict(state["motion_opt"])
         task_opt.load_state_dict(state["task_opt"])
+    for opt in (task_opt, motion_opt):  # after loading: a state dict brings its own "fused" flag
+        for group in opt.param_groups:
+            group["fused"] = fused
     return policy, recipe, task_opt, motion_opt
 
 
@@ -87,9 +89,6 @@ def step_ms(checkpoint: str, flush: bool, fused: bool, steps: int, batch: int) -
 
     torch.set_flush_denormal(False)  # load the weights as saved
     policy, recipe, task_opt, motion_opt = training_state(checkpoint, fused)
-    for opt in (task_opt, motion_opt):  # a loaded state dict brings the saved "fused" flag
-        for group in opt.param_groups:
-            group["fused"] = fused
     torch.set_flush_denormal(flush)
     task_loss, motion_loss = TaskImitationLoss(policy.task_policy), MotionImitationLoss(policy.motion_policy)
     td = random_batch(recipe.objects, batch, torch.Generator().manual_seed(0))

@@ -134,7 +134,8 @@ class ExpertPolicy(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         # the batch flattened, key by key (a TensorDict reshape costs more than the rest of a step)
-        obs = tensordict.get(keys.OBSERVATION).reshape(-1, tensordict.get(keys.OBSERVATION).shape[-1]).cpu().numpy()
+        obs = tensordict.get(keys.OBSERVATION)
+        obs = obs.reshape(-1, obs.shape[-1]).cpu().numpy()
         goal = tensordict.get(keys.GOAL).reshape(len(obs), -1).cpu().numpy()
         steps = tensordict.get("step_count").reshape(-1).cpu().numpy()
         seeds = tensordict.get(keys.PROBLEM_SEED).reshape(-1).cpu().numpy()

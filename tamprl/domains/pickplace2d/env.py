@@ -75,6 +75,12 @@ def decode_world(obs: np.ndarray, n_objects: int, goal: np.ndarray | None = None
     return World(robot, obj.copy(), int(np.argmax(held)) if held.max() > 0.5 else None, targets)
 
 
+def _succeeded(goal_distances: np.ndarray) -> bool:
+    """world.goal_satisfied on the env's per-step distances: every goal object within
+    its radius of its target."""
+    return bool((goal_distances <= geo.OBJ_RADIUS).all())
+
+
 class PickPlace2DEnv(EnvBase):
     """Move ``n_objects`` cylinders onto their targets; success when each is within its
     radius of its target (judged from the MuJoCo state).
@@ -170,21 +176,23 @@ class PickPlace2DEnv(EnvBase):
         a = tensordict[keys.ACTION].detach().cpu().numpy().astype(np.float64)
         self.sim.step(np.clip(a, -1.0, 1.0) * ACTION_SCALE)
         self._steps += 1
-        dist = self._goal_distance()
-        reward = self._dist - dist  # dense: progress of objects toward their targets
-        self._dist = dist
+        obj_pos = self.sim.object_positions()
+        dists = self._goal_distances(obj_pos)
+        reward = self._dist - float(dists.sum())  # dense: progress of objects toward their targets
+        self._dist = float(dists.sum())
         if self.reward_mode == "shaped":
             reach = self._reach_distance()
             if reach is not None and self._reach is not None:
                 reward += self._reach - reach
             self._reach = reach
-            if (self._goal_distances() <= geo.OBJ_RADIUS).all():  # goal_satisfied
+            if _succeeded(dists):
                 reward += SUCCESS_BONUS
-        return self._observe(reward=reward)
+        return self._observe(reward, obj_pos, dists)
 
     # -- helpers --
     def _goal_distances(self, obj_pos: np.ndarray | None = None) -> np.ndarray:
-        """Each goal object's distance to its target, in the goal's order."""
+        """Each goal object's distance to its target, in the goal's order (index arrays
+        set at reset: this runs every step)."""
         obj = self.sim.object_positions() if obj_pos is None else obj_pos
         return np.sqrt(((obj[self._goal_obj] - self._goal_xy) ** 2).sum(-1))
 
@@ -195,21 +203,14 @@ class PickPlace2DEnv(EnvBase):
         """Grasp point to the nearest object off its target, while nothing is held."""
         if self.reward_mode != "shaped" or self.sim.held_object() is not None:
             return None
-        st = self.sim.state()
-        x, y, th = st["robot_pose"]
+        x, y, th = self.sim.robot_pose()
         g = np.array([x + geo.GRASP_OFFSET * np.cos(th), y + geo.GRASP_OFFSET * np.sin(th)])
-        targs = target_names()
-        off = [st["obj_pos"][int(o[3:])] for o, t in self.problem.goal.items()
-               if np.linalg.norm(st["obj_pos"][int(o[3:])] - self.problem.world.targets[targs.index(t)]) > geo.OBJ_RADIUS]
-        return float(min(np.linalg.norm(p - g) for p in off)) if off else None
+        obj = self.sim.object_positions()[self._goal_obj]
+        off = obj[self._goal_distances() > geo.OBJ_RADIUS]
+        return float(np.sqrt(((off - g) ** 2).sum(-1)).min()) if len(off) else None
 
     def initial_distance(self) -> float:
-        return float(
-            sum(
-                np.linalg.norm(self.problem.world.obj_pos[int(o[3:])] - self.problem.world.targets[target_names().index(t)])
-                for o, t in self.problem.goal.items()
-            )
-        )
+        return float(self._goal_distances(self.problem.world.obj_pos).sum())
 
     def observation_vector(self, obj_pos: np.ndarray | None = None) -> np.ndarray:
         n = self.n_objects
@@ -222,23 +223,23 @@ class PickPlace2DEnv(EnvBase):
             out[5 + 2 * n + h] = 1.0
         return out
 
-    def _observe(self, reward: float | None) -> TensorDictBase:
-        obj_pos = self.sim.object_positions()
-        # goal_satisfied, on index arrays: this runs every step
-        success = bool((self._goal_distances(obj_pos) <= geo.OBJ_RADIUS).all())
+    def _observe(self, reward: float | None, obj_pos: np.ndarray | None = None,
+                 dists: np.ndarray | None = None) -> TensorDictBase:
+        """``obj_pos`` and ``dists`` (:meth:`_goal_distances`), when the step has them."""
+        obj_pos = self.sim.object_positions() if obj_pos is None else obj_pos
+        success = _succeeded(self._goal_distances(obj_pos) if dists is None else dists)
         truncated = (not success) and self._steps >= self.max_steps
-        flags = torch.tensor([[success], [success or truncated], [success], [truncated]])
         out = {
             keys.OBSERVATION: torch.from_numpy(self.observation_vector(obj_pos)),
             keys.LIDAR: torch.from_numpy(self.sim.lidar().astype(np.float32)),
             keys.GOAL: self._goal_t.clone(),
             keys.PROBLEM_SEED: self._seed_t.clone(),
             "step_count": torch.tensor([self._steps]),
-            keys.SUCCESS: flags[0],
+            keys.SUCCESS: torch.tensor([success]),
             **({keys.PIXELS: torch.from_numpy(self.render())} if self._renderer is not None else {}),
-            "done": flags[1],
-            "terminated": flags[2],
-            "truncated": flags[3],
+            "done": torch.tensor([success or truncated]),
+            "terminated": torch.tensor([success]),
+            "truncated": torch.tensor([truncated]),
         }
         if reward is not None:
             out["reward"] = torch.tensor([reward], dtype=torch.float32)

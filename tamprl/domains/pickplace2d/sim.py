@@ -164,9 +164,9 @@ class PickPlaceSim:
         fingers' inner faces: 2*FINGER_OPEN open, 2*FINGER_CLOSED closed on nothing,
         about 2*OBJ_RADIUS closed on an object)."""
         return {
-            "robot_pose": self._robot_pose(wrap=True),
+            "robot_pose": self.robot_pose(),
             "obj_pos": self.object_positions(),
-            "gripper_closed": bool(self._gripper_closed),
+            "gripper_closed": self.gripper_closed,
             "finger_gap": self._finger_gap(),
         }
 
