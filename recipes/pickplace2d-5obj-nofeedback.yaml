@@ -21,5 +21,7 @@ runtime:
   publish_every: 500
   train_steps_per_plan: 75  # gradient steps per delivered plan, at most
   round_min: 3.0
+policy:
+  obstacles: 2  # π_lo sees the 2 nearest other objects from the grasp point
 buffers:
   capacity: 2000000

@@ -6,4 +6,6 @@ feedback:
 runtime:
   sample_prob: 0.5  # fresh problems half the time, so base supervision keeps coming
 exploration:
+  push_tolerance: 0.1  # π_lo pushing another object ends the rollout ...
+  push_backup: 3  # ... and asks for a plan from 3 steps before the contact
   episodes_per_plan: 0.5  # a 5-object monitored rollout costs about what a plan does; plans come first

@@ -71,6 +71,9 @@ class PolicyConfig:
     # checkpoint, and checkpoints saved without this key) or "per-entry" (positions
     # x0.1, flags and one-hots as they are; better offline, not yet better in closed loop).
     input_scale: str = "uniform"
+    # π_lo's view of obstacles: the attention adds this many nearest other objects, seen
+    # from the grasp point (features.obstacle_features). 0: every checkpoint before it.
+    obstacles: int = 0
 
 
 @dataclass
@@ -113,6 +116,11 @@ class ExplorationConfig:
     # Monitored rollouts per refined plan, at most (0: no limit): on a small machine the
     # exploration nodes would otherwise take the cores the motion nodes plan on.
     episodes_per_plan: float = 1.0
+    # π_lo pushing an object other than its action's own (and the held one) more than
+    # this ends the rollout and requests a plan from push_backup steps before the
+    # contact (0: not watched, as before this key existed).
+    push_tolerance: float = 0.0
+    push_backup: int = 5
 
 
 @dataclass
@@ -278,6 +286,9 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: feedback.task needs the node runtime (runtime.kind: inline or ray), "
                           f"got runtime.kind {recipe.runtime.kind!r}")
     ex = recipe.exploration
+    if ex.push_tolerance < 0 or ex.push_backup < 0:
+        raise RecipeError(f"{path}: exploration.push_tolerance and exploration.push_backup must be >= 0, got "
+                          f"{ex.push_tolerance} and {ex.push_backup}")
     if ex.nodes < 1 or ex.temperature <= 0 or ex.eta <= 0 or ex.max_candidates < 1:
         raise RecipeError(f"{path}: exploration: nodes and max_candidates must be >= 1, temperature and eta > 0; "
                           f"got nodes={ex.nodes}, temperature={ex.temperature}, eta={ex.eta}, "
@@ -285,6 +296,12 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if recipe.policy.input_scale not in INPUT_SCALES:
         raise RecipeError(f"{path}: policy.input_scale must be one of {', '.join(INPUT_SCALES)}, "
                           f"got {recipe.policy.input_scale!r}")
+    if not isinstance(recipe.policy.obstacles, int) or not 0 <= recipe.policy.obstacles <= 4:
+        raise RecipeError(f"{path}: policy.obstacles must be an integer from 0 to 4 (nearest other objects "
+                          f"π_lo sees), got {recipe.policy.obstacles!r}")
+    if recipe.policy.obstacles and recipe.policy.kind != "hierarchical":
+        raise RecipeError(f"{path}: policy.obstacles {recipe.policy.obstacles}: obstacle features feed π_lo's "
+                          f"attention, which only policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
     if recipe.policy.kind == "gaussian" and recipe.policy.input_scale != "uniform":
         raise RecipeError(f"{path}: policy.input_scale {recipe.policy.input_scale!r}: the gaussian (PPO) policy "
                           "scales its inputs uniformly; leave policy.input_scale at 'uniform'")

@@ -56,9 +56,10 @@ def build_policy(recipe: Recipe):
         goal_features=lambda o, g: features.task_features(o, g, n), goal_features_dim=features.task_features_dim(n),
         input_scales=sc and [sc["observation"], sc["goal"]],
     )
-    attention = AttentionModule(lambda o, t, p, g: features.attention(o, t, p, n, g))
+    k = recipe.policy.obstacles
+    attention = AttentionModule(lambda o, t, p, g: features.attention(o, t, p, n, g, obstacles=k))
     motion = MotionPolicy(
-        obs_dim(n), geo.LIDAR_BEAMS, features.ATTENTION_DIM, 4, len(features.SCHEMA_NAMES),
+        obs_dim(n), geo.LIDAR_BEAMS, features.attention_dim(k), 4, len(features.SCHEMA_NAMES),
         tuple(recipe.policy.motion_hidden), input_scales=sc and [sc["observation"], sc["lidar"]],
     )
     return HierarchicalPolicy(task, attention, motion)
@@ -192,7 +193,7 @@ class Trainer:
         self.policy = build_policy(recipe)
         if isinstance(self.policy, HierarchicalPolicy):
             self.task_loss = TaskImitationLoss(self.policy.task_policy)
-            self.motion_loss = MotionImitationLoss(self.policy.motion_policy)
+            self.motion_loss = MotionImitationLoss(self.policy.motion_policy, attention=self.policy.attention)
             t = recipe.train
             self.task_opt = adam(self.policy.task_policy.parameters(), t.task_lr, t.task_l2)
             self.motion_opt = adam(self.policy.motion_policy.parameters(), t.motion_lr, t.motion_l2)

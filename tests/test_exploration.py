@@ -120,3 +120,23 @@ def test_negative_rows_push_the_likelihood_down(node_with):
         out["loss_task"].backward()
         opt.step()
     assert out["loss_task"] < before  # -log(1 - p(rejected action)) falls
+
+
+def test_a_push_ends_the_rollout_and_requests_a_plan_from_before_the_contact(node_with):
+    """Seed 2000017: can1 lies between the robot and can0, and the shipped 2-object
+    policy drives through it on its way to can0. The monitor stops there and asks
+    the planner for the state push_backup steps earlier, before anything moved."""
+    node, q, neg = node_with(push_tolerance=0.1, push_backup=3)
+    problem = sample_problem(2, 2000017)
+    out = node.explore(node.policy(), problem)
+    assert node.stats["collision"] == 1 and out["requests"] == 1 and not out["success"]
+    assert node.stats["unfinished"] == 0  # a collision's request replaces the end-of-rollout one
+    req = q.pop()
+    assert req.origin == "explore" and req.world.held is None
+    assert np.allclose(req.world.obj_pos, problem.world.obj_pos, atol=1e-3)  # nothing pushed yet
+    travelled = np.linalg.norm(req.world.robot[:2] - problem.world.robot[:2])
+    assert 0.5 < travelled < 3.0  # on its way, a few steps short of can1
+    # unwatched (the default), the same rollout runs on past the push, to its end
+    node, q, _ = node_with()
+    node.explore(node.policy(), problem)
+    assert node.stats["collision"] == 0 and node.stats["successes"] + node.stats["unfinished"] == 1

@@ -106,6 +106,28 @@ def test_motion_loss_fits_controls():
     assert float(out["loss_motion"]) < 0.5 * first
 
 
+def test_motion_loss_recomputes_attention_with_obstacle_slots():
+    """Buffers keep the expert's 5-wide attention; a policy with policy.obstacles reads
+    its own, wider one, recomputed by the loss from the same rows."""
+    _, td = _labelled_batch()
+    recipe = Recipe(objects=2)
+    recipe.policy.obstacles = 2
+    policy = build_policy(recipe)
+    assert td[keys.ATTENTION].shape[-1] == features.ATTENTION_DIM
+    loss = MotionImitationLoss(policy.motion_policy, attention=policy.attention)
+    out = loss(td)
+    assert td[keys.ATTENTION].shape[-1] == features.ATTENTION_DIM  # the batch is left as it was
+    wide = policy.attention(td.clone())
+    assert wide[keys.ATTENTION].shape[-1] == features.attention_dim(2)
+    assert torch.allclose(out["loss_motion"], MotionImitationLoss(policy.motion_policy)(wide)["loss_motion"])
+    out["loss_motion"].backward()
+    assert policy.motion_policy.nets[0][0].weight.grad.abs().sum() > 0
+    with pytest.raises(RecipeError, match="policy.obstacles must be an integer from 0 to 4"):
+        load_recipe("recipes/smoke.yaml", ["policy.obstacles=7"])
+    with pytest.raises(RecipeError, match="only policy.kind 'hierarchical' has"):
+        load_recipe("recipes/pickplace2d-1obj-flat.yaml", ["policy.obstacles=1"])
+
+
 def test_buffer_round_trip_with_plain_torchrl(tmp_path):
     rb = B.make_buffer(100, 8)
     rb.extend(TensorDict({keys.OBSERVATION: torch.arange(30.0).reshape(10, 3)}, [10]))
@@ -343,3 +365,20 @@ def test_fit_task_offline_compares_input_scales(tmp_path):
     bad = subprocess.run([sys.executable, "tools/fit_task_offline.py", str(tmp_path / "task"), "--objects", "1",
                           "--input-scale", "log"], capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "known settings are per-entry, uniform" in bad.stderr
+
+
+def test_fit_motion_offline_compares_obstacle_settings(tmp_path):
+    """tools/fit_motion_offline.py on a real 2-object run directory (one round of
+    expert supervision): π_lo retrained per setting, π_hi kept, both evaluated."""
+    r = tiny_recipe()
+    r.objects = 2
+    Trainer(r, tmp_path / "run", progress=False, verbose=False).run()
+    out = subprocess.run([sys.executable, "tools/fit_motion_offline.py", str(tmp_path / "run"), "--obstacles", "0,1",
+                          "--steps", "20", "--episodes", "2", "--save-dir", str(tmp_path / "pol")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    rows = out.stdout.strip().splitlines()[-2:]
+    assert [int(ln.split()[0]) for ln in rows] == [0, 1]
+    assert all(0.0 <= float(ln.split()[2].rstrip("%")) <= 100.0 for ln in rows)
+    policy, recipe = load_policy(tmp_path / "pol" / "obstacles1.pt")
+    assert recipe.policy.obstacles == 1 and policy.motion_policy.nets[0][0].in_features == 11 + 39 + 8

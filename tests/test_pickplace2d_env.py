@@ -48,6 +48,29 @@ def test_attention_is_the_object_in_the_robot_frame():
     assert torch.allclose(att[0, :3], torch.tensor([3.0, 0.0, 3.0]), atol=1e-4)
 
 
+def test_obstacle_features_see_the_nearest_other_object_from_the_grasp_point():
+    # robot at (0, 0) facing +y: grasp point (0, 0.61). can0 (own) right ahead, can1 just
+    # left of the grasp point and touching its clearance disc, can2 far to the right.
+    gap = geo.GRIPPER_RADIUS + geo.OBJ_RADIUS
+    obs = torch.tensor([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, -gap, geo.GRASP_OFFSET, 6.0, geo.GRASP_OFFSET,
+                         0.0, 0.0, 0.0]])
+    f = features.obstacle_features(obs, torch.tensor([[0, -1]]), 3, 3).reshape(3, 3)
+    # can1 first: touching (p = 1), straight to the robot's left (+y in its frame)
+    assert torch.allclose(f[0], torch.tensor([0.0, 1.0, 1.0]), atol=1e-5)
+    # can2 next: 6 to the right, clearance 6 - gap, direction -y in the robot frame
+    p2 = float(np.exp(-(6.0 - gap) / features.OBSTACLE_DECAY))
+    assert torch.allclose(f[1], torch.tensor([0.0, -p2, p2]), atol=1e-5)
+    assert torch.equal(f[2], torch.zeros(3))  # the action's own object is never an obstacle
+    # a moveto for can1 instead: can0 is the obstacle now, can1 is not
+    g = features.obstacle_features(obs, torch.tensor([[1, -1]]), 3, 1)
+    d0 = 2.0 - geo.GRASP_OFFSET
+    assert torch.allclose(g[0], torch.tensor([1.0, 0.0, 1.0]) * float(np.exp(-(d0 - gap))), atol=1e-5)
+    # one object, two slots: nothing to avoid, all zero; the attention grows by 3 per slot
+    one = torch.tensor([[0.0, 0.0, 1.0, 0.0, 0.0, 3.0, 0.0, 0.0]])
+    att = features.attention(one, torch.tensor([0]), torch.tensor([[0, -1]]), 1, obstacles=2)
+    assert att.shape[-1] == features.attention_dim(2) == 11 and torch.equal(att[0, 5:], torch.zeros(6))
+
+
 @pytest.mark.parametrize("n_objects", [1, 2])
 def test_expert_solves_episodes_and_labels_them(n_objects):
     env = PickPlace2DEnv(n_objects, seed=5)

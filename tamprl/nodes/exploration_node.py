@@ -13,6 +13,12 @@ States where π_hi needs supervision go back to Q_task: the current state after 
 precondition failure or a delayed switch, the last trusted transition after a
 premature switch or a rollout that ends short of the goal. The monitor exists only
 here, in training; evaluation runs the bare policy.
+
+The monitor also watches π_lo: an object that is neither the action's own nor held
+moving more than ``push_tolerance`` means π_lo ran into it, which the planner's paths
+never do. The rollout ends and the state ``push_backup`` steps before the contact goes
+to Q_task: the planner's path from where π_lo had drifted to is the supervision that
+steers it around the obstacle (DAgger's relabelling of visited states).
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from tamprl.policies.cpu import small_net_cpu_mode
 
 # Why a proposal was rejected (the ``reason`` of a negative row and of a request).
 PRECONDITION, PREMATURE, DELAYED, UNFINISHED = "precondition", "premature", "delayed", "unfinished"
+COLLISION = "collision"  # π_lo pushed an object (a request only; π_hi's choice was not wrong)
 
 
 def exploration_allowed(cfg, episodes: int, plans: int) -> bool:
@@ -55,7 +62,7 @@ class ExplorationNode:
         self._policy = None
         self._version = -1
         self.stats = {"episodes": 0, "successes": 0, "negatives": 0, "requests": 0, "dropped": 0, "abandoned": 0,
-                      PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0}
+                      PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0, COLLISION: 0}
 
     # -- the current policy --
     def policy(self):
@@ -100,6 +107,18 @@ class ExplorationNode:
                 return a
         return None
 
+    def _pushed(self, world, resting: np.ndarray, action: str) -> bool:
+        """Whether an object other than ``action``'s own and the held one moved more than
+        ``push_tolerance`` since the action started."""
+        from tamprl.domains.pickplace2d.domain import parse_action
+
+        own = world.index(parse_action(action)[1][0])
+        moved = np.linalg.norm(world.obj_pos - resting, axis=1) > self.cfg.push_tolerance
+        moved[own] = False
+        if world.held is not None:
+            moved[world.held] = False
+        return bool(moved.any())
+
     @torch.no_grad()
     def explore(self, policy, problem) -> dict:
         """One monitored rollout of ``policy`` on ``problem``: what it added."""
@@ -116,8 +135,10 @@ class ExplorationNode:
         segment = 0
         layout = problem.world.targets
         trusted = World.from_sim(env.sim, layout)  # the state of the last action transition
-        stuck, success, abandoned = 0, False, False
+        stuck, success, abandoned, collided = 0, False, False, False
         path = []  # robot x, y per step, for the run log
+        recent: list[World] = []  # the last push_backup + 1 states, for a collision's request
+        resting = env.sim.object_positions().copy()  # where objects were when the action started
 
         def negative(reason: str, action: str) -> None:
             if (segment, reason, action) in mistakes:
@@ -139,6 +160,12 @@ class ExplorationNode:
         for _ in range(env.max_steps):
             world = World.from_sim(env.sim, layout)
             path.append(world.robot[:2].copy())
+            recent = (recent + [world])[-(cfg.push_backup + 1):]
+            if cfg.push_tolerance > 0 and current is not None and self._pushed(world, resting, current):
+                request(COLLISION, recent[0])
+                self.stats[COLLISION] += 1
+                collided = True
+                break
             logits = task_policy.logits(td)
             heads = task_policy.heads(logits)
             proposal = features.action_name(int(heads[0].argmax()), [int(h.argmax()) for h in heads[1:]])
@@ -163,6 +190,7 @@ class ExplorationNode:
                     abandoned = True  # no valid action found: start over
                     break
                 current, segment, stuck = proposal, segment + 1, 0
+                resting = world.obj_pos.copy()
             elif proposal != current and not done:
                 request(PREMATURE, trusted)
                 negative(PREMATURE, proposal)
@@ -175,12 +203,12 @@ class ExplorationNode:
             task, params = features.label(current)
             td.set(keys.TASK, torch.tensor(task))
             td.set(keys.TASK_PARAMS, torch.tensor(params))
-            td = policy.module[2](policy.module[1](td))  # π_lo through the attention module, for ``current``
+            td = policy.motion_policy(policy.attention(td))  # π_lo through the attention module, for ``current``
             td = env.step(td)["next"]
             if bool(td[keys.SUCCESS]):
                 success = True
                 break
-        if not success:
+        if not success and not collided:
             request(UNFINISHED, trusted)
             if not abandoned:
                 self.stats[UNFINISHED] += 1

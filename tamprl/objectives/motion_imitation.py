@@ -20,7 +20,10 @@ from tamprl.data import keys
 
 
 class MotionImitationLoss(LossModule):
-    """``grip_index``: which control is the gripper command (None: all MSE)."""
+    """``grip_index``: which control is the gripper command (None: all MSE).
+    ``attention``: the policy's attention module. Given, it recomputes the batch's
+    attention instead of using the one the expert stored, so a recipe can change
+    π_lo's features (``policy.obstacles``) on buffers collected without them."""
 
     @dataclass
     class _AcceptedKeys:
@@ -31,9 +34,10 @@ class MotionImitationLoss(LossModule):
     out_keys = ["loss_motion", "loss_velocity", "loss_grip"]
 
     def __init__(self, motion_policy, grip_index: int | None = -1, grip_weight: float = 0.1,
-                 close_weight: float = 5.0):
+                 close_weight: float = 5.0, attention=None):
         super().__init__()
         self.motion_policy = motion_policy
+        self.attention = attention
         self.grip_index = grip_index
         self.grip_weight = grip_weight
         # A grasp closes on ~5 of its ~60 steps; without up-weighting, a policy standing
@@ -45,6 +49,8 @@ class MotionImitationLoss(LossModule):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         expert = tensordict.get(self.tensor_keys.action)
+        if self.attention is not None:
+            tensordict = self.attention(tensordict.copy())  # shallow: the batch keeps the stored one
         raw = self.motion_policy.controls(tensordict)
         if self.grip_index is None:
             loss = ((torch.tanh(raw) - expert) ** 2).mean()

@@ -17,5 +17,9 @@ class HierarchicalPolicy(TensorDictSequential):
         return self.module[0]
 
     @property
+    def attention(self) -> AttentionModule:
+        return self.module[1]
+
+    @property
     def motion_policy(self) -> MotionPolicy:
         return self.module[2]

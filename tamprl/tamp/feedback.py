@@ -26,7 +26,7 @@ class PolicyWarmStart:
     HierarchicalPolicy; only its attention module and π_lo run (the action is given)."""
 
     def __init__(self, policy, n_objects: int, max_steps: int = 80):
-        self.attention = policy.module[1]
+        self.attention = policy.attention
         self.motion = policy.motion_policy
         self.n_objects = n_objects
         self.max_steps = max_steps

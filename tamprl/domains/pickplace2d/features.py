@@ -54,9 +54,10 @@ def target_position(goal: torch.Tensor, targ_i: torch.Tensor, n_objects: int) ->
 
 
 def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int,
-              goal: torch.Tensor | None = None) -> torch.Tensor:
-    """(..., ATTENTION_DIM): displacement in the robot frame (x, y), its length, and the
-    heading's cos/sin relative to the displacement direction. Target positions come from
+              goal: torch.Tensor | None = None, obstacles: int = 0) -> torch.Tensor:
+    """(..., attention_dim(obstacles)): displacement in the robot frame (x, y), its
+    length, and the heading's cos/sin relative to the displacement direction, then
+    ``obstacles`` slots of :func:`obstacle_features`. Target positions come from
     ``goal`` when given (see :func:`target_position`)."""
     robot = observation[..., :2]
     c, s = observation[..., 2], observation[..., 3]
@@ -71,7 +72,51 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     dx = c * disp[..., 0] + s * disp[..., 1]
     dy = -s * disp[..., 0] + c * disp[..., 1]
     dist = torch.sqrt(dx * dx + dy * dy + 1e-8)
-    return torch.stack([dx, dy, dist, dx / dist, dy / dist], dim=-1)
+    out = torch.stack([dx, dy, dist, dx / dist, dy / dist], dim=-1)
+    if obstacles:
+        out = torch.cat([out, obstacle_features(observation, params, n_objects, obstacles)], -1)
+    return out
+
+
+# Obstacle features: the nearest objects other than the action's own, seen from the
+# grasp point (where the fingers, or the held object, meet them). Proximity decays with
+# the clearance beyond touching over this length (world units).
+OBSTACLE_DECAY = 1.0
+
+
+def attention_dim(obstacles: int = 0) -> int:
+    """Width of :func:`attention`'s output with ``obstacles`` obstacle slots."""
+    return ATTENTION_DIM + 3 * obstacles
+
+
+def obstacle_features(observation: torch.Tensor, params: torch.Tensor, n_objects: int, k: int) -> torch.Tensor:
+    """(..., 3 k): for the ``k`` nearest objects other than the action's own, nearest
+    first, p * (unit direction from the grasp point, robot frame) and p, with
+    p = exp(-clearance / OBSTACLE_DECAY) (1 touching, 0 far or absent).
+
+    Why: π_lo must steer around an object lying between the gripper and its goal. From
+    world-frame positions and 39 LIDAR ranges a 64x64 net did not learn that (most
+    2-object failures drive straight through the other object); in this frame a
+    nearby obstacle is one large, smooth input. Missing slots (fewer other objects
+    than ``k``) read as far away, all zero."""
+    robot = observation[..., :2]
+    c, s = observation[..., 2:3], observation[..., 3:4]
+    grip = robot + geo.GRASP_OFFSET * torch.cat([c, s], -1)
+    objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
+    disp = objs - grip[..., None, :]  # (..., n, 2)
+    dx = c * disp[..., 0] + s * disp[..., 1]
+    dy = -s * disp[..., 0] + c * disp[..., 1]
+    dist = torch.sqrt(dx * dx + dy * dy + 1e-8)
+    own = params[..., 0:1].clamp(0, n_objects - 1).long()
+    is_own = torch.arange(n_objects, device=observation.device) == own  # (..., n)
+    clearance = (dist - (geo.GRIPPER_RADIUS + geo.OBJ_RADIUS)).clamp_min(0.0)
+    p = torch.where(is_own, torch.zeros_like(dist), torch.exp(-clearance / OBSTACLE_DECAY))
+    feats = torch.stack([p * dx / dist, p * dy / dist, p], -1)  # (..., n, 3)
+    if n_objects < k:  # pad: absent obstacles are far away
+        feats = torch.cat([feats, feats.new_zeros(*feats.shape[:-2], k - n_objects, 3)], -2)
+        p = torch.cat([p, p.new_zeros(*p.shape[:-1], k - n_objects)], -1)
+    order = torch.topk(p, k, dim=-1).indices  # nearest first; the own object (p = 0) sorts last
+    return torch.gather(feats, -2, order[..., None].expand(*order.shape, 3)).flatten(-2)
 
 
 def goal_progress(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:

@@ -1,0 +1,95 @@
+"""Retrain π_lo offline on a run's saved motion buffers, keep its π_hi, and compare π_lo
+settings in closed loop on held-out problems: a question about π_lo's inputs (here
+``policy.obstacles``) answered on the same data, without a training run per setting.
+
+    python tools/fit_motion_offline.py RUN_DIR --obstacles 0,2 [--steps 40000] \
+        [--episodes 300] [--seed 2000000] [--train-seed 0] [--save-dir DIR]
+
+Each setting trains a fresh π_lo with the run's recipe (Adam, learning rate, weight
+decay, batch, the weight average, the base/exploration mix of ``train.mix``) from the
+same seed, for the same number of steps. π_hi is the run's checkpoint's. Then the
+whole policy runs bare, like ``tamprl eval`` on the same seeds. Settings run one
+after another; run two copies with one setting each to use both cores.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run_dir", help="a run directory with checkpoint.pt and buffers/")
+    ap.add_argument("--obstacles", default="0,2", help="policy.obstacles settings to compare, comma separated")
+    ap.add_argument("--steps", type=int, default=40_000)
+    ap.add_argument("--episodes", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=2_000_000, help="first held-out problem seed")
+    ap.add_argument("--train-seed", type=int, default=0)
+    ap.add_argument("--save-dir", default="", help="write each setting's policy here as a checkpoint")
+    args = ap.parse_args()
+    warnings.filterwarnings("ignore")
+    import torch
+    from tqdm import tqdm
+
+    from tamprl.data import buffers as B
+    from tamprl.train import CHECKPOINT, Trainer, evaluate, export_policy
+    from tamprl.recipes import Recipe, _build
+    from tamprl.train import _with_legacy_defaults
+
+    run = Path(args.run_dir)
+    state = torch.load(run / CHECKPOINT, weights_only=False)
+    settings = [int(s) for s in args.obstacles.split(",") if s.strip()]
+    rows = []
+    for k in settings:
+        recipe = _build(Recipe, _with_legacy_defaults(state["recipe"]), "", str(run / CHECKPOINT))
+        recipe.policy.obstacles = k
+        recipe.seed = args.train_seed
+        with tempfile.TemporaryDirectory() as tmp:
+            trainer = Trainer(recipe, tmp, progress=False, verbose=False)
+            task_w = {n: w for n, w in state["policy"].items() if n.startswith("module.0.")}
+            trainer.policy.load_state_dict(task_w, strict=False)
+            if trainer.ema is not None:
+                trainer.ema.module.load_state_dict(task_w, strict=False)
+            for name in ("motion", "explore_motion"):
+                if B.saved(run / "buffers" / name):
+                    trainer.buffers[name] = B.load_buffer(run / "buffers" / name, recipe.buffers.capacity,
+                                                          recipe.train.batch_size)
+            t0 = time.perf_counter()
+            trainer.policy.train()
+            for _ in tqdm(range(args.steps), desc=f"obstacles {k}: π_lo steps", leave=False):
+                loss = trainer.motion_loss(trainer._motion_batch())["loss_motion"]
+                trainer.motion_opt.zero_grad()
+                loss.backward()
+                trainer.motion_opt.step()
+                if trainer.ema is not None:
+                    trainer.ema.update_parameters(trainer.policy)
+            trainer.policy.eval()
+            fit_s = time.perf_counter() - t0
+            with torch.no_grad():
+                res = evaluate(trainer.eval_policy, recipe.objects, args.episodes, args.seed, progress=True)
+            if args.save_dir:
+                trainer.history = state.get("history", [])
+                trainer.save()
+                export_policy(Path(tmp) / CHECKPOINT, Path(args.save_dir) / f"obstacles{k}.pt")
+        rows.append((k, float(loss), res, fit_s))
+        print(f"obstacles {k}: success {100 * res.success_rate:.1f}%, distance reduced {res.distance_reduced:.1f}%, "
+              f"fit {fit_s:.0f} s", flush=True)
+    print(f"# {run}: π_hi from its checkpoint, π_lo retrained {args.steps} steps on its motion buffers; "
+          f"{args.episodes} held-out episodes from seed {args.seed}")
+    print(f"{'obstacles':>10}{'last loss':>11}{'success':>9}{'dist. red.':>12}{'mean len':>10}{'fit s':>7}")
+    for k, loss, res, fit_s in rows:
+        print(f"{k:>10}{loss:>11.4f}{100 * res.success_rate:>8.1f}%{res.distance_reduced:>11.1f}%"
+              f"{res.mean_length:>10.1f}{fit_s:>7.0f}")
+
+
+if __name__ == "__main__":
+    main()
