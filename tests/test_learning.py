@@ -271,10 +271,12 @@ def test_train_cli_overrides_and_bad_recipe(tmp_path):
 
 
 @pytest.mark.parametrize("objects,name", [(1, "1obj-nofeedback"), (2, "2obj-nofeedback"), (2, "2obj-motionfeedback"),
-                                          (2, "2obj-tampfeedback"), (1, "1obj")])
+                                          (2, "2obj-tampfeedback"), (1, "1obj"), (2, "2obj")])
 def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects, name):
     policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-{name}.pt")
     assert recipe.objects == objects and recipe.policy.kind == "hierarchical"
+    if name == "2obj":  # the final 2-object policy: obstacle features, trained with the push watch
+        assert recipe.policy.obstacles == 2 and recipe.exploration.push_tolerance > 0
     res = evaluate(policy, objects, 10, seed=2_000_000)  # seeded: the same 10 held-out problems every run
     assert res.success_rate >= 0.8 and res.distance_reduced > 75
 
@@ -284,6 +286,15 @@ def test_shipped_5_object_checkpoint_evaluates():
     seeded held-out problems give 4 successes."""
     policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-tampfeedback.pt")
     assert recipe.objects == 5 and recipe.feedback.motion and recipe.feedback.task
+    res = evaluate(policy, 5, 6, seed=2_000_000)
+    assert res.success_rate >= 0.5 and res.distance_reduced > 50
+
+
+def test_shipped_5_object_push_watch_checkpoint_evaluates():
+    """The 5-object policy with obstacle features, trained with the push watch (73.0% on
+    200 held out): seeded, the same 6 held-out problems every run."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj.pt")
+    assert recipe.objects == 5 and recipe.policy.obstacles == 2 and recipe.exploration.push_tolerance > 0
     res = evaluate(policy, 5, 6, seed=2_000_000)
     assert res.success_rate >= 0.5 and res.distance_reduced > 50
 

@@ -94,11 +94,13 @@ def obstacle_features(observation: torch.Tensor, params: torch.Tensor, n_objects
     first, p * (unit direction from the grasp point, robot frame) and p, with
     p = exp(-clearance / OBSTACLE_DECAY) (1 touching, 0 far or absent).
 
-    Why: π_lo must steer around an object lying between the gripper and its goal. From
-    world-frame positions and 39 LIDAR ranges a 64x64 net did not learn that (most
-    2-object failures drive straight through the other object); in this frame a
-    nearby obstacle is one large, smooth input. Missing slots (fewer other objects
-    than ``k``) read as far away, all zero."""
+    Why: π_lo must steer around an object lying between the gripper and its goal; in
+    world-frame positions and 39 LIDAR ranges a nearby obstacle is a small change of
+    many inputs, here it is one large, smooth one. Alone, on data without examples of
+    steering away, it changed nothing (tools/fit_motion_offline.py: 96.0% either way at
+    2 objects); with the exploration node's push watch supplying those examples the
+    2-object policy reached 98.7% (README). Missing slots (fewer other objects than
+    ``k``) read as far away, all zero."""
     robot = observation[..., :2]
     c, s = observation[..., 2:3], observation[..., 3:4]
     grip = robot + geo.GRASP_OFFSET * torch.cat([c, s], -1)
