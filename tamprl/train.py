@@ -193,7 +193,10 @@ class Trainer:
         self.policy = build_policy(recipe)
         if isinstance(self.policy, HierarchicalPolicy):
             self.task_loss = TaskImitationLoss(self.policy.task_policy)
-            self.motion_loss = MotionImitationLoss(self.policy.motion_policy, attention=self.policy.attention)
+            # The buffers hold the expert's attention, without obstacle slots: with them,
+            # the loss recomputes it from the rows.
+            recompute = self.policy.attention if recipe.policy.obstacles else None
+            self.motion_loss = MotionImitationLoss(self.policy.motion_policy, attention=recompute)
             t = recipe.train
             self.task_opt = adam(self.policy.task_policy.parameters(), t.task_lr, t.task_l2)
             self.motion_opt = adam(self.policy.motion_policy.parameters(), t.motion_lr, t.motion_l2)
@@ -285,17 +288,20 @@ class Trainer:
         self.episodes_collected += stats.episodes
         return stats.to_dict()
 
-    def fit(self, steps: int) -> dict:
+    def fit(self, steps: int, train_task: bool = True) -> dict:
+        """``steps`` gradient steps; ``train_task=False`` leaves π_hi as it is (only π_lo
+        learns: tools/fit_motion_offline.py)."""
         self.policy.train()
         losses = {"loss_task": [], "loss_motion": [], "accuracy_task": []}
         for _ in tqdm(range(steps), desc=f"round {self.round + 1}: training", leave=False, disable=not self.progress):
             if self.task_loss is not None:
-                out = self.task_loss(self._task_batch())
-                self.task_opt.zero_grad()
-                out["loss_task"].backward()
-                self.task_opt.step()
-                losses["loss_task"].append(float(out["loss_task"].detach()))
-                losses["accuracy_task"].append(float(out["accuracy_task"]))
+                if train_task:
+                    out = self.task_loss(self._task_batch())
+                    self.task_opt.zero_grad()
+                    out["loss_task"].backward()
+                    self.task_opt.step()
+                    losses["loss_task"].append(float(out["loss_task"].detach()))
+                    losses["accuracy_task"].append(float(out["accuracy_task"]))
                 out = self.motion_loss(self._motion_batch())
                 loss = out["loss_motion"]
             else:
@@ -414,9 +420,15 @@ def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
     """A small copy of a training checkpoint for shipping: recipe, policy weights and
     history, no optimizer state (it evaluates; it does not resume training)."""
     state = torch.load(Path(checkpoint), weights_only=False)
+    return save_policy({k: state[k] for k in SHIPPED_KEYS if k in state}, out)
+
+
+def save_policy(state: dict, out: str | Path) -> Path:
+    """Writes a shipped-policy file (at least ``recipe`` and ``policy``, see
+    :data:`SHIPPED_KEYS`) atomically; :func:`load_policy` reads it."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_torch_save({k: state[k] for k in SHIPPED_KEYS if k in state}, out)
+    _atomic_torch_save(state, out)
     return out
 
 

@@ -390,6 +390,10 @@ def test_fit_motion_offline_compares_obstacle_settings(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     rows = out.stdout.strip().splitlines()[-2:]
     assert [int(ln.split()[0]) for ln in rows] == [0, 1]
-    assert all(0.0 <= float(ln.split()[2].rstrip("%")) <= 100.0 for ln in rows)
     policy, recipe = load_policy(tmp_path / "pol" / "obstacles1.pt")
     assert recipe.policy.obstacles == 1 and policy.motion_policy.nets[0][0].in_features == 11 + 39 + 8
+    run_policy, _ = load_policy(tmp_path / "run" / "checkpoint.pt")
+    same, _ = load_policy(tmp_path / "pol" / "obstacles0.pt")
+    for name, w in run_policy.task_policy.state_dict().items():  # π_hi is the run's, untouched
+        assert torch.equal(w, policy.task_policy.state_dict()[name]) and torch.equal(w, same.task_policy.state_dict()[name])
+    assert not torch.equal(run_policy.motion_policy.nets[0][0].weight, same.motion_policy.nets[0][0].weight)

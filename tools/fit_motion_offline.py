@@ -20,6 +20,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import copy  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -38,54 +39,40 @@ def main() -> None:
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
-    from tqdm import tqdm
 
     from tamprl.data import buffers as B
-    from tamprl.train import CHECKPOINT, Trainer, evaluate, export_policy
-    from tamprl.recipes import Recipe, _build
-    from tamprl.train import _with_legacy_defaults
+    from tamprl.train import CHECKPOINT, Trainer, evaluate, load_policy, save_policy
 
     run = Path(args.run_dir)
-    state = torch.load(run / CHECKPOINT, weights_only=False)
+    run_policy, run_recipe = load_policy(run / CHECKPOINT)  # π_hi comes from here
     settings = [int(s) for s in args.obstacles.split(",") if s.strip()]
     rows = []
     for k in settings:
-        recipe = _build(Recipe, _with_legacy_defaults(state["recipe"]), "", str(run / CHECKPOINT))
+        recipe = copy.deepcopy(run_recipe)
         recipe.policy.obstacles = k
         recipe.seed = args.train_seed
         with tempfile.TemporaryDirectory() as tmp:
-            trainer = Trainer(recipe, tmp, progress=False, verbose=False)
-            task_w = {n: w for n, w in state["policy"].items() if n.startswith("module.0.")}
-            trainer.policy.load_state_dict(task_w, strict=False)
-            if trainer.ema is not None:
-                trainer.ema.module.load_state_dict(task_w, strict=False)
+            trainer = Trainer(recipe, tmp, progress=True, verbose=False)
+            for policy in (trainer.policy, trainer.eval_policy):
+                policy.task_policy.load_state_dict(run_policy.task_policy.state_dict())
             for name in ("motion", "explore_motion"):
                 if B.saved(run / "buffers" / name):
                     trainer.buffers[name] = B.load_buffer(run / "buffers" / name, recipe.buffers.capacity,
                                                           recipe.train.batch_size)
             t0 = time.perf_counter()
-            trainer.policy.train()
-            for _ in tqdm(range(args.steps), desc=f"obstacles {k}: π_lo steps", leave=False):
-                loss = trainer.motion_loss(trainer._motion_batch())["loss_motion"]
-                trainer.motion_opt.zero_grad()
-                loss.backward()
-                trainer.motion_opt.step()
-                if trainer.ema is not None:
-                    trainer.ema.update_parameters(trainer.policy)
-            trainer.policy.eval()
+            loss = trainer.fit(args.steps, train_task=False)["loss_motion"]
             fit_s = time.perf_counter() - t0
             with torch.no_grad():
                 res = evaluate(trainer.eval_policy, recipe.objects, args.episodes, args.seed, progress=True)
             if args.save_dir:
-                trainer.history = state.get("history", [])
-                trainer.save()
-                export_policy(Path(tmp) / CHECKPOINT, Path(args.save_dir) / f"obstacles{k}.pt")
-        rows.append((k, float(loss), res, fit_s))
+                save_policy({"recipe": recipe.to_dict(), "policy": trainer.eval_policy.state_dict(),
+                             "domain": recipe.domain}, Path(args.save_dir) / f"obstacles{k}.pt")
+        rows.append((k, loss, res, fit_s))
         print(f"obstacles {k}: success {100 * res.success_rate:.1f}%, distance reduced {res.distance_reduced:.1f}%, "
               f"fit {fit_s:.0f} s", flush=True)
     print(f"# {run}: π_hi from its checkpoint, π_lo retrained {args.steps} steps on its motion buffers; "
           f"{args.episodes} held-out episodes from seed {args.seed}")
-    print(f"{'obstacles':>10}{'last loss':>11}{'success':>9}{'dist. red.':>12}{'mean len':>10}{'fit s':>7}")
+    print(f"{'obstacles':>10}{'mean loss':>11}{'success':>9}{'dist. red.':>12}{'mean len':>10}{'fit s':>7}")
     for k, loss, res, fit_s in rows:
         print(f"{k:>10}{loss:>11.4f}{100 * res.success_rate:>8.1f}%{res.distance_reduced:>11.1f}%"
               f"{res.mean_length:>10.1f}{fit_s:>7.0f}")

@@ -23,6 +23,8 @@ steers it around the obstacle (DAgger's relabelling of visited states).
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 import torch
 from tensordict import TensorDict
@@ -107,12 +109,9 @@ class ExplorationNode:
                 return a
         return None
 
-    def _pushed(self, world, resting: np.ndarray, action: str) -> bool:
-        """Whether an object other than ``action``'s own and the held one moved more than
-        ``push_tolerance`` since the action started."""
-        from tamprl.domains.pickplace2d.domain import parse_action
-
-        own = world.index(parse_action(action)[1][0])
+    def _pushed(self, world, resting: np.ndarray, own: int) -> bool:
+        """Whether an object other than the running action's own (index ``own``) and the
+        held one moved more than ``push_tolerance`` since the action started."""
         moved = np.linalg.norm(world.obj_pos - resting, axis=1) > self.cfg.push_tolerance
         moved[own] = False
         if world.held is not None:
@@ -137,8 +136,8 @@ class ExplorationNode:
         trusted = World.from_sim(env.sim, layout)  # the state of the last action transition
         stuck, success, abandoned, collided = 0, False, False, False
         path = []  # robot x, y per step, for the run log
-        recent: list[World] = []  # the last push_backup + 1 states, for a collision's request
-        resting = env.sim.object_positions().copy()  # where objects were when the action started
+        recent: deque[World] = deque(maxlen=cfg.push_backup + 1)  # for a collision's request
+        resting, own = None, -1  # where objects were when the running action started; its object
 
         def negative(reason: str, action: str) -> None:
             if (segment, reason, action) in mistakes:
@@ -160,8 +159,8 @@ class ExplorationNode:
         for _ in range(env.max_steps):
             world = World.from_sim(env.sim, layout)
             path.append(world.robot[:2].copy())
-            recent = (recent + [world])[-(cfg.push_backup + 1):]
-            if cfg.push_tolerance > 0 and current is not None and self._pushed(world, resting, current):
+            recent.append(world)
+            if cfg.push_tolerance > 0 and current is not None and self._pushed(world, resting, own):
                 request(COLLISION, recent[0])
                 self.stats[COLLISION] += 1
                 collided = True
@@ -190,7 +189,7 @@ class ExplorationNode:
                     abandoned = True  # no valid action found: start over
                     break
                 current, segment, stuck = proposal, segment + 1, 0
-                resting = world.obj_pos.copy()
+                resting, own = world.obj_pos.copy(), features.label(current)[1][0]
             elif proposal != current and not done:
                 request(PREMATURE, trusted)
                 negative(PREMATURE, proposal)

@@ -181,7 +181,7 @@ class PickPlace2DEnv(EnvBase):
         reward = self._dist - float(dists.sum())  # dense: progress of objects toward their targets
         self._dist = float(dists.sum())
         if self.reward_mode == "shaped":
-            reach = self._reach_distance()
+            reach = self._reach_distance(obj_pos, dists)
             if reach is not None and self._reach is not None:
                 reward += self._reach - reach
             self._reach = reach
@@ -199,14 +199,16 @@ class PickPlace2DEnv(EnvBase):
     def _goal_distance(self) -> float:
         return float(self._goal_distances().sum())
 
-    def _reach_distance(self) -> float | None:
-        """Grasp point to the nearest object off its target, while nothing is held."""
+    def _reach_distance(self, obj_pos: np.ndarray | None = None, dists: np.ndarray | None = None) -> float | None:
+        """Grasp point to the nearest object off its target, while nothing is held
+        (``obj_pos``, ``dists``: the step's, when it has them)."""
         if self.reward_mode != "shaped" or self.sim.held_object() is not None:
             return None
         x, y, th = self.sim.robot_pose()
         g = np.array([x + geo.GRASP_OFFSET * np.cos(th), y + geo.GRASP_OFFSET * np.sin(th)])
-        obj = self.sim.object_positions()[self._goal_obj]
-        off = obj[self._goal_distances() > geo.OBJ_RADIUS]
+        obj_pos = self.sim.object_positions() if obj_pos is None else obj_pos
+        dists = self._goal_distances(obj_pos) if dists is None else dists
+        off = obj_pos[self._goal_obj][dists > geo.OBJ_RADIUS]
         return float(np.sqrt(((off - g) ** 2).sum(-1)).min()) if len(off) else None
 
     def initial_distance(self) -> float:

@@ -53,6 +53,14 @@ def target_position(goal: torch.Tensor, targ_i: torch.Tensor, n_objects: int) ->
     return torch.where(known, from_goal, _TARGETS.to(goal.device)[targ_i])
 
 
+def _robot_frame(disp: torch.Tensor, c: torch.Tensor, s: torch.Tensor):
+    """World-frame displacements (..., 2) in the frame of a robot with heading (c, s)
+    (broadcast against disp's leading dims): x, y and the length."""
+    dx = c * disp[..., 0] + s * disp[..., 1]
+    dy = -s * disp[..., 0] + c * disp[..., 1]
+    return dx, dy, torch.sqrt(dx * dx + dy * dy + 1e-8)
+
+
 def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int,
               goal: torch.Tensor | None = None, obstacles: int = 0) -> torch.Tensor:
     """(..., attention_dim(obstacles)): displacement in the robot frame (x, y), its
@@ -67,11 +75,7 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     obj = torch.gather(objs, -2, obj_i[..., None, None].expand(*obj_i.shape, 1, 2)).squeeze(-2)
     targ = _TARGETS.to(observation.device)[targ_i] if goal is None else target_position(goal, targ_i, n_objects)
     grasp = task == SCHEMA_INDEX["moveto-and-grasp"]
-    disp = torch.where(grasp[..., None], obj - robot, targ - obj)
-    # into the robot frame
-    dx = c * disp[..., 0] + s * disp[..., 1]
-    dy = -s * disp[..., 0] + c * disp[..., 1]
-    dist = torch.sqrt(dx * dx + dy * dy + 1e-8)
+    dx, dy, dist = _robot_frame(torch.where(grasp[..., None], obj - robot, targ - obj), c, s)
     out = torch.stack([dx, dy, dist, dx / dist, dy / dist], dim=-1)
     if obstacles:
         out = torch.cat([out, obstacle_features(observation, params, n_objects, obstacles)], -1)
@@ -105,10 +109,7 @@ def obstacle_features(observation: torch.Tensor, params: torch.Tensor, n_objects
     c, s = observation[..., 2:3], observation[..., 3:4]
     grip = robot + geo.GRASP_OFFSET * torch.cat([c, s], -1)
     objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
-    disp = objs - grip[..., None, :]  # (..., n, 2)
-    dx = c * disp[..., 0] + s * disp[..., 1]
-    dy = -s * disp[..., 0] + c * disp[..., 1]
-    dist = torch.sqrt(dx * dx + dy * dy + 1e-8)
+    dx, dy, dist = _robot_frame(objs - grip[..., None, :], c, s)  # (..., n) each
     own = params[..., 0:1].clamp(0, n_objects - 1).long()
     is_own = torch.arange(n_objects, device=observation.device) == own  # (..., n)
     clearance = (dist - (geo.GRIPPER_RADIUS + geo.OBJ_RADIUS)).clamp_min(0.0)
@@ -116,8 +117,7 @@ def obstacle_features(observation: torch.Tensor, params: torch.Tensor, n_objects
     feats = torch.stack([p * dx / dist, p * dy / dist, p], -1)  # (..., n, 3)
     if n_objects < k:  # pad: absent obstacles are far away
         feats = torch.cat([feats, feats.new_zeros(*feats.shape[:-2], k - n_objects, 3)], -2)
-        p = torch.cat([p, p.new_zeros(*p.shape[:-1], k - n_objects)], -1)
-    order = torch.topk(p, k, dim=-1).indices  # nearest first; the own object (p = 0) sorts last
+    order = torch.topk(feats[..., 2], k, dim=-1).indices  # nearest first; the own object (p = 0) sorts last
     return torch.gather(feats, -2, order[..., None].expand(*order.shape, 3)).flatten(-2)
 
 
