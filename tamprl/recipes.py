@@ -121,6 +121,10 @@ class ExplorationConfig:
     # contact (0: not watched, as before this key existed).
     push_tolerance: float = 0.0
     push_backup: int = 5
+    # Whether a push ends the rollout. At 5 objects most rollouts brush something, and
+    # ending them there leaves the later actions unexplored: false requests the plan
+    # and lets the rollout go on, watching for the next push from where things lie.
+    push_ends_rollout: bool = True
 
 
 @dataclass

@@ -140,3 +140,10 @@ def test_a_push_ends_the_rollout_and_requests_a_plan_from_before_the_contact(nod
     node, q, _ = node_with()
     node.explore(node.policy(), problem)
     assert node.stats["collision"] == 0 and node.stats["successes"] + node.stats["unfinished"] == 1
+    # watched but not ending the rollout: the same request, and the rollout goes on to its end
+    node, q, _ = node_with(push_tolerance=0.1, push_backup=3, push_ends_rollout=False)
+    out = node.explore(node.policy(), problem)
+    assert node.stats["collision"] >= 1 and node.stats["successes"] + node.stats["unfinished"] == 1
+    first = q.pop()
+    assert first.origin == "explore" and np.allclose(first.world.robot, req.world.robot)
+    assert 1 <= out["requests"] <= node.cfg.requests_per_episode

@@ -3,11 +3,13 @@ settings in closed loop on held-out problems: a question about π_lo's inputs (h
 ``policy.obstacles``) answered on the same data, without a training run per setting.
 
     python tools/fit_motion_offline.py RUN_DIR --obstacles 0,2 [--steps 40000] \
-        [--episodes 300] [--seed 2000000] [--train-seed 0] [--save-dir DIR]
+        [--episodes 300] [--seed 2000000] [--train-seed 0] [--save-dir DIR] [--from-run] [--motion-hidden 256,256]
 
 Each setting trains a fresh π_lo with the run's recipe (Adam, learning rate, weight
 decay, batch, the weight average, the base/exploration mix of ``train.mix``) from the
-same seed, for the same number of steps. π_hi is the run's checkpoint's. Then the
+same seed, for the same number of steps (``--from-run``: from the run's own π_lo
+instead, to ask whether more gradient steps on the same data help). π_hi is the run's
+checkpoint's. Then the
 whole policy runs bare, like ``tamprl eval`` on the same seeds. Settings run one
 after another; run two copies with one setting each to use both cores.
 """
@@ -36,6 +38,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2_000_000, help="first held-out problem seed")
     ap.add_argument("--train-seed", type=int, default=0)
     ap.add_argument("--save-dir", default="", help="write each setting's policy here as a checkpoint")
+    ap.add_argument("--motion-hidden", default="", help="π_lo's hidden layer sizes (default: the run's recipe)")
+    ap.add_argument("--from-run", action="store_true",
+                    help="start from the run's π_lo (the setting must be the run's policy.obstacles)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
@@ -46,15 +51,26 @@ def main() -> None:
     run = Path(args.run_dir)
     run_policy, run_recipe = load_policy(run / CHECKPOINT)  # π_hi comes from here
     settings = [int(s) for s in args.obstacles.split(",") if s.strip()]
+    hidden = [int(h) for h in args.motion_hidden.split(",") if h.strip()]
+    if args.from_run and hidden and hidden != list(run_recipe.policy.motion_hidden):
+        raise SystemExit(f"--from-run: {run / CHECKPOINT} has policy.motion_hidden {run_recipe.policy.motion_hidden}, "
+                         f"got --motion-hidden {args.motion_hidden}")
+    if args.from_run and any(k != run_recipe.policy.obstacles for k in settings):
+        raise SystemExit(f"--from-run: {run / CHECKPOINT} has policy.obstacles {run_recipe.policy.obstacles}, "
+                         f"got --obstacles {args.obstacles}")
     rows = []
     for k in settings:
         recipe = copy.deepcopy(run_recipe)
         recipe.policy.obstacles = k
+        if hidden:
+            recipe.policy.motion_hidden = hidden
         recipe.seed = args.train_seed
         with tempfile.TemporaryDirectory() as tmp:
             trainer = Trainer(recipe, tmp, progress=True, verbose=False)
             for policy in (trainer.policy, trainer.eval_policy):
                 policy.task_policy.load_state_dict(run_policy.task_policy.state_dict())
+                if args.from_run:
+                    policy.motion_policy.load_state_dict(run_policy.motion_policy.state_dict())
             for name in ("motion", "explore_motion"):
                 if B.saved(run / "buffers" / name):
                     trainer.buffers[name] = B.load_buffer(run / "buffers" / name, recipe.buffers.capacity,
@@ -70,7 +86,9 @@ def main() -> None:
         rows.append((k, loss, res, fit_s))
         print(f"obstacles {k}: success {100 * res.success_rate:.1f}%, distance reduced {res.distance_reduced:.1f}%, "
               f"fit {fit_s:.0f} s", flush=True)
-    print(f"# {run}: π_hi from its checkpoint, π_lo retrained {args.steps} steps on its motion buffers; "
+    start = "the run's π_lo" if args.from_run else "scratch"
+    start += f", π_lo hidden {recipe.policy.motion_hidden}"
+    print(f"# {run}: π_hi from its checkpoint, π_lo trained {args.steps} steps from {start} on its motion buffers; "
           f"{args.episodes} held-out episodes from seed {args.seed}")
     print(f"{'obstacles':>10}{'mean loss':>11}{'success':>9}{'dist. red.':>12}{'mean len':>10}{'fit s':>7}")
     for k, loss, res, fit_s in rows:

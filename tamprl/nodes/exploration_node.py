@@ -16,9 +16,10 @@ here, in training; evaluation runs the bare policy.
 
 The monitor also watches π_lo: an object that is neither the action's own nor held
 moving more than ``push_tolerance`` means π_lo ran into it, which the planner's paths
-never do. The rollout ends and the state ``push_backup`` steps before the contact goes
-to Q_task: the planner's path from where π_lo had drifted to is the supervision that
-steers it around the obstacle (DAgger's relabelling of visited states).
+never do. The state ``push_backup`` steps before the contact goes to Q_task: the
+planner's path from where π_lo had drifted to is the supervision that steers it
+around the obstacle (DAgger's relabelling of visited states). The rollout ends there
+unless ``push_ends_rollout`` is false; then it goes on to reach the later actions.
 """
 
 from __future__ import annotations
@@ -164,7 +165,9 @@ class ExplorationNode:
                 request(COLLISION, recent[0])
                 self.stats[COLLISION] += 1
                 collided = True
-                break
+                if cfg.push_ends_rollout:
+                    break
+                resting = world.obj_pos.copy()  # the next push counts from where things lie now
             logits = task_policy.logits(td)
             heads = task_policy.heads(logits)
             proposal = features.action_name(int(heads[0].argmax()), [int(h.argmax()) for h in heads[1:]])
@@ -207,7 +210,7 @@ class ExplorationNode:
             if bool(td[keys.SUCCESS]):
                 success = True
                 break
-        if not success and not collided:
+        if not success and not (collided and cfg.push_ends_rollout):
             request(UNFINISHED, trusted)
             if not abandoned:
                 self.stats[UNFINISHED] += 1
