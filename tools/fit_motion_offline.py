@@ -9,8 +9,7 @@ Each setting trains a fresh π_lo with the run's recipe (Adam, learning rate, we
 decay, batch, the weight average, the base/exploration mix of ``train.mix``) from the
 same seed, for the same number of steps (``--from-run``: from the run's own π_lo
 instead, to ask whether more gradient steps on the same data help). π_hi is the run's
-checkpoint's. Then the
-whole policy runs bare, like ``tamprl eval`` on the same seeds. Settings run one
+checkpoint's. Then the whole policy runs bare, like ``tamprl eval`` on the same seeds. Settings run one
 after another; run two copies with one setting each to use both cores.
 """
 
@@ -52,12 +51,10 @@ def main() -> None:
     run_policy, run_recipe = load_policy(run / CHECKPOINT)  # π_hi comes from here
     settings = [int(s) for s in args.obstacles.split(",") if s.strip()]
     hidden = [int(h) for h in args.motion_hidden.split(",") if h.strip()]
-    if args.from_run and hidden and hidden != list(run_recipe.policy.motion_hidden):
-        raise SystemExit(f"--from-run: {run / CHECKPOINT} has policy.motion_hidden {run_recipe.policy.motion_hidden}, "
-                         f"got --motion-hidden {args.motion_hidden}")
-    if args.from_run and any(k != run_recipe.policy.obstacles for k in settings):
-        raise SystemExit(f"--from-run: {run / CHECKPOINT} has policy.obstacles {run_recipe.policy.obstacles}, "
-                         f"got --obstacles {args.obstacles}")
+    own = (run_recipe.policy.obstacles, list(run_recipe.policy.motion_hidden))
+    if args.from_run and any((k, hidden or own[1]) != own for k in settings):
+        raise SystemExit(f"--from-run: {run / CHECKPOINT} has policy.obstacles {own[0]} and policy.motion_hidden "
+                         f"{own[1]}, got --obstacles {args.obstacles} --motion-hidden {args.motion_hidden or '(run)'}")
     rows = []
     for k in settings:
         recipe = copy.deepcopy(run_recipe)
