@@ -8,4 +8,6 @@ runtime:
 exploration:
   push_tolerance: 0.1  # π_lo pushing another object ends the rollout ...
   push_backup: 3  # ... and asks for a plan from 3 steps before the contact
+  push_recovery: true  # ... and one from the contact itself: the way out
+  stall_steps: 20  # π_lo standing still 20 steps with its action unfinished: a plan from there
   episodes_per_plan: 0.5  # a 5-object monitored rollout costs about what a plan does; plans come first

@@ -125,6 +125,16 @@ class ExplorationConfig:
     # ending them there leaves the later actions unexplored: false requests the plan
     # and lets the rollout go on, watching for the next push from where things lie.
     push_ends_rollout: bool = True
+    # Whether a caught push also requests a plan from the state it was caught in, the
+    # robot touching the object: the planner's way out of the contact (SCO forgives
+    # what the start already violates) is the supervision for a π_lo that has run
+    # into something, which the plan from push_backup steps before does not show.
+    push_recovery: bool = False
+    # A stall: the robot within stall_distance (centre plus the grasp point's turn) of
+    # where it stood stall_steps steps before, its action unfinished. It ends the
+    # rollout and requests a plan from the stalled state (0: not watched).
+    stall_steps: int = 0
+    stall_distance: float = 0.05
 
 
 @dataclass
@@ -290,6 +300,9 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: feedback.task needs the node runtime (runtime.kind: inline or ray), "
                           f"got runtime.kind {recipe.runtime.kind!r}")
     ex = recipe.exploration
+    if ex.stall_steps < 0 or ex.stall_distance <= 0:
+        raise RecipeError(f"{path}: exploration.stall_steps must be >= 0 and exploration.stall_distance > 0, got "
+                          f"{ex.stall_steps} and {ex.stall_distance}")
     if ex.push_tolerance < 0 or ex.push_backup < 0:
         raise RecipeError(f"{path}: exploration.push_tolerance and exploration.push_backup must be >= 0, got "
                           f"{ex.push_tolerance} and {ex.push_backup}")

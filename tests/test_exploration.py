@@ -147,3 +147,68 @@ def test_a_push_ends_the_rollout_and_requests_a_plan_from_before_the_contact(nod
     first = q.pop()
     assert first.origin == "explore" and np.allclose(first.world.robot, req.world.robot)
     assert 1 <= out["requests"] <= node.cfg.requests_per_episode
+
+
+def test_push_recovery_requests_the_caught_state_and_the_planner_gets_out_of_the_contact(node_with):
+    """With push_recovery the same push (seed 2000017) also sends the state it was
+    caught in: can1 already moved, the robot against it. The planner refines a way
+    out from there (SCO forgives what the fixed start violates) that reaches the goal
+    in MuJoCo: the supervision for a π_lo that has run into something."""
+    from tamprl.domains.pickplace2d.execute import execute_plan
+    from tamprl.domains.pickplace2d.world import PickPlaceProblem
+    from tamprl.tamp.run import make_solver
+
+    node, q, _ = node_with(push_tolerance=0.1, push_backup=3, push_recovery=True)
+    problem = sample_problem(2, 2000017)
+    out = node.explore(node.policy(), problem)
+    assert out["requests"] == 2 and node.stats["collision"] == node.stats["recovery"] == 1
+    before, caught = q.pop(), q.pop()
+    assert (before.reason, caught.reason) == ("collision", "recovery")
+    assert np.allclose(before.world.obj_pos, problem.world.obj_pos, atol=1e-3)
+    moved = np.linalg.norm(caught.world.obj_pos - problem.world.obj_pos, axis=1)
+    assert moved[1] > node.cfg.push_tolerance  # caught after can1 moved
+    sub = PickPlaceProblem(caught.world.copy(), dict(problem.goal), problem.seed)
+    solution = make_solver("pickplace2d").solve(sub, seed=0)
+    assert solution.solved, solution.reason
+    assert execute_plan(sub, solution.steps).success
+
+
+def _motionless(policy):
+    """π_lo's control nets zeroed: tanh(0) = 0, the robot stands where it is."""
+    with torch.no_grad():
+        for net in policy.motion_policy.nets:
+            last = [m for m in net.modules() if isinstance(m, torch.nn.Linear)][-1]
+            last.weight.zero_()
+            last.bias.zero_()
+
+
+def test_a_stall_ends_the_rollout_and_requests_the_stalled_state(node_with):
+    """A π_lo that does not move: after stall_steps steps with the grasp unfinished the
+    monitor stops and asks for the state it stands in, in place of the end-of-rollout
+    request from the last transition. A policy that moves is never flagged."""
+    node, q, _ = node_with(_motionless, stall_steps=20)
+    problem = sample_problem(2, 2000000)
+    out = node.explore(node.policy(), problem)
+    assert node.stats["stalled"] == 1 and out["requests"] == 1 and not out["success"]
+    assert node.stats["unfinished"] == 0
+    req = q.pop()
+    assert req.reason == "stalled" and np.allclose(req.world.robot, problem.world.robot, atol=1e-2)
+    # the stalled state outranks an earlier request when only one may be made
+    def leaning_to_place(policy):  # π_hi proposes place first, and a grasp is drawn next
+        _motionless(policy)
+        with torch.no_grad():
+            policy.task_policy.trunk[-1].bias[features.SCHEMA_INDEX["place-and-retreat"]] += 40.0
+
+    node, q, _ = node_with(leaning_to_place, stall_steps=20, requests_per_episode=1)
+    out = node.explore(node.policy(), problem)
+    assert node.stats["precondition"] >= 1 and node.stats["stalled"] == 1 and out["requests"] == 1
+    assert q.pop().reason == "stalled"
+    # unwatched (the default), the same policy runs to the end and asks from the last transition
+    node, q, _ = node_with(_motionless)
+    node.explore(node.policy(), problem)
+    assert node.stats["stalled"] == 0 and node.stats["unfinished"] == 1
+    # the shipped policy moves: watched, it succeeds on these problems without a stall
+    node, q, _ = node_with(stall_steps=20)
+    for seed in (2000000, 2000002, 2000006):
+        assert node.explore(node.policy(), sample_problem(2, seed))["success"]
+    assert node.stats["stalled"] == 0

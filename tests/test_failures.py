@@ -20,6 +20,9 @@ def test_failures_tool_names_how_known_episodes_fail():
     assert by_seed[2000075]["category"] == "stuck in moveto-and-grasp" and "pushed" in by_seed[2000075]["flags"]
     assert by_seed[2000075]["placed_at_end"] == 0
     assert by_seed[2000077]["category"] == "dithering" and by_seed[2000077]["placed_at_end"] == 1
+    # 75 ends against the wall without moving; 77 is still flipping (and moving) at the end
+    assert "stood still at the end" in by_seed[2000075]["flags"]
+    assert "stood still at the end" not in by_seed[2000077]["flags"]
     assert res["categories"] == {"stuck in moveto-and-grasp": 1, "dithering": 1}
     assert "stuck in moveto-and-grasp" in out.stdout and "% of failed" in out.stdout
 
@@ -56,3 +59,6 @@ def test_failures_tool_says_whose_fault_a_stuck_transfer_is():
         assert by_seed[seed]["category"] == "stuck in transfer"
         assert by_seed[seed]["detail"] == "stopped short of the target" and by_seed[seed]["gap_to_target"] > 0.1
     assert res["transfer_details"] == {"at the target, no switch to place": 1, "stopped short of the target": 2}
+    # 24 and 25 stand where they stalled; 22 flips between objects and keeps moving
+    assert all("stood still at the end" in by_seed[s]["flags"] for s in (2000024, 2000025))
+    assert "stood still at the end" not in by_seed[2000022]["flags"]

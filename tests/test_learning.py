@@ -161,6 +161,9 @@ def test_recipe_errors_name_file_and_key(tmp_path):
         load_recipe("recipes/smoke.yaml", ["policy.input_scale=log"])
     with pytest.raises(RecipeError, match="gaussian .PPO. policy scales its inputs uniformly"):
         load_recipe("recipes/pickplace2d-1obj-ppo.yaml", ["policy.input_scale=per-entry"])
+    with pytest.raises(RecipeError, match="exploration.stall_steps must be >= 0 and exploration.stall_distance > 0, "
+                                          "got 20 and 0.0"):
+        load_recipe("recipes/smoke.yaml", ["exploration.stall_steps=20", "exploration.stall_distance=0"])
 
 
 def test_per_entry_input_scale_keeps_flags_and_one_hots(tmp_path):

@@ -128,6 +128,24 @@ def test_obstruction_expands_the_task_plan(solver):
     assert execute_plan(prob, sol.steps).success
 
 
+def test_a_robot_against_an_object_plans_its_way_out(solver):
+    """The state a push is caught in: the body 0.05 inside can1's clearance. The
+    start breaks robot-clear for every grasp, which no trajectory can mend; SCO
+    forgives that on the first segment, so the plan backs off and goes on."""
+    prob = sample_problem(2, 1)
+    w = prob.world
+    w.robot[:2] = w.obj_pos[1] + [0.0, -(geo.ROBOT_RADIUS + geo.OBJ_RADIUS - 0.05)]
+    d = w.obj_pos[0] - w.robot[:2]
+    w.robot[2] = np.arctan2(d[1], d[0])
+    blocks = SCHEMAS["moveto-and-grasp"].constraint_blocks(w, ("can0",))
+    clear = next(b for b in blocks if b.predicate == "robot-clear")
+    assert clear.fn(w.robot[None])[0].max() > 0.04  # the start violates it
+    sol = solver.solve(prob, seed=0)
+    assert sol.solved, sol.reason
+    ex = execute_plan(prob, sol.steps)
+    assert ex.success, ex.message
+
+
 def test_unsolvable_goal_is_reported(solver):
     prob = sample_problem(2, 0)
     prob.goal = {"can0": "targ1", "can1": "targ1"}  # two objects on one target

@@ -85,6 +85,29 @@ def test_infeasible_reports_violated_predicate():
     assert "at t=" in str(v)
 
 
+def test_a_start_inside_an_obstacle_is_forgiven_on_the_first_segment_only():
+    """A robot that has run into something starts inside its clearance: no trajectory
+    can mend a fixed start, so that violation is forgiven at t = 0 and fades out by
+    t = 1; from there on the obstacle is kept out as usual."""
+    start = np.array([2.0, 0.0, 0.0])
+    obstacle = np.array([2.6, 0.2])  # off the straight line, so SCO can tell which way round
+    p = problem(obstacle=obstacle, radius=1.0, max_step=np.array([1.0, 1.0, 1.0]))
+    p.init[:, :2] = np.linspace(start[:2], [5.0, 0.0], T)
+    p.init[:, 2] = 0.0
+    res = SCOSolver().solve(p)
+    assert res.success, res.message
+    assert np.allclose(res.traj[0], start)
+    after = res.traj[1:]
+    assert np.linalg.norm(after[:, :2] - obstacle, axis=1).min() > 0.99  # clear from t = 1 on
+    # the forgiven amount is the start's own violation, not a blanket pass
+    v0 = 1.0 - np.linalg.norm(start[:2] - obstacle)
+    block = p.blocks[0].forgiving_start(start)
+    vals = block.fn(block.sample_poses(np.tile(start, (T, 1))))[0][:, 0]
+    assert np.isclose(vals[0], 0.0) and np.isclose(vals.max(), v0)
+    # a start that violates nothing leaves the block as it was
+    assert p.blocks[0].forgiving_start(np.zeros(3)) is p.blocks[0]
+
+
 def test_rollout_deviation_pulls_toward_reference_shape():
     # Reference: a rollout that bulges upward; the deviation cost should follow it.
     ref = np.zeros((T, 3))

@@ -8,7 +8,7 @@ their Jacobian, so SCO never loops over timesteps in Python.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Literal
 
 import numpy as np
@@ -50,6 +50,32 @@ class ConstraintBlock:
         a = self.alphas[:, None]
         nxt = np.minimum(self.times + 1, len(traj) - 1)
         return (1.0 - a) * traj[self.times] + a * traj[nxt]
+
+    def forgiving_start(self, start: np.ndarray) -> ConstraintBlock:
+        """This block with what a fixed ``start`` pose already violates forgiven on the
+        first segment (in full at t = 0, fading to nothing at t = 1).
+
+        Why: no trajectory can mend a violation at a fixed start, so without this SCO
+        fails on every state where the robot already touches an object, and those are
+        the states a policy that ran into something needs supervision from (the
+        planner's way out is the relabelling). Blocks the start satisfies, equalities,
+        and windows that begin after t = 0 are returned unchanged."""
+        if self.kind != "ineq":
+            return self
+        fade = np.clip(1.0 - (self.times + self.alphas), 0.0, 1.0)  # (S,)
+        if not fade.any():
+            return self
+        v0 = np.maximum(self.fn(np.asarray(start, dtype=np.float64)[None])[0][0], 0.0)  # (m,)
+        if not v0.any():
+            return self
+        allowance = fade[:, None] * v0[None, :]
+        fn = self.fn
+
+        def forgiven(poses):
+            vals, jac, labels = fn(poses)
+            return vals - allowance, jac, labels
+
+        return replace(self, fn=forgiven)
 
 
 @dataclass(frozen=True)

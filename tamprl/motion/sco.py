@@ -247,7 +247,10 @@ class SCOSolver:
 
         mu = cfg.initial_penalty
         trust = cfg.initial_trust_box
-        lin = self._linearize(problem.blocks, flat.reshape(T, d), problem.max_step)
+        blocks = problem.blocks
+        if fixed[:d].all():  # a fixed start: forgive what it already violates (ConstraintBlock.forgiving_start)
+            blocks = [b.forgiving_start(z[0]) for b in blocks]
+        lin = self._linearize(blocks, flat.reshape(T, d), problem.max_step)
         iterations = qp_solves = qp_fallbacks = 0
         message = ""
         qps = []
@@ -321,7 +324,7 @@ class SCOSolver:
                         converged = True
                         break
                     new_flat = flat + step
-                    new_lin = self._linearize(problem.blocks, new_flat.reshape(T, d), problem.max_step)
+                    new_lin = self._linearize(blocks, new_flat.reshape(T, d), problem.max_step)
                     new_merit = cost(new_flat) + mu * new_lin.violation()
                     if (merit - new_merit) / approx > cfg.improve_ratio:
                         flat, lin = new_flat, new_lin
@@ -353,7 +356,7 @@ class SCOSolver:
             qp_solves=qp_solves,
             cost=cost(flat),
             max_violation=maxv,
-            violations=[] if success else self._violations(problem.blocks, lin, cfg.constraint_tol),
+            violations=[] if success else self._violations(blocks, lin, cfg.constraint_tol),
             time_s=time.perf_counter() - start,
             penalty=mu,
             message="" if success else message,

@@ -18,8 +18,16 @@ The monitor also watches π_lo: an object that is neither the action's own nor h
 moving more than ``push_tolerance`` means π_lo ran into it, which the planner's paths
 never do. The state ``push_backup`` steps before the contact goes to Q_task: the
 planner's path from where π_lo had drifted to is the supervision that steers it
-around the obstacle (DAgger's relabelling of visited states). The rollout ends there
-unless ``push_ends_rollout`` is false; then it goes on to reach the later actions.
+around the obstacle (DAgger's relabelling of visited states). With ``push_recovery``
+the state the push was caught in (the robot touching the object) goes too: the
+planner's way out of the contact. The rollout ends there unless ``push_ends_rollout``
+is false; then it goes on to reach the later actions.
+
+And it watches for a stall: the robot all but still for ``stall_steps`` steps while
+its action is unfinished (π_lo at a point where its output vanishes, often against a
+wall or an object). The policy would stay there to the end of the episode, so the
+rollout ends and the stalled state itself goes to Q_task: the planner's path from
+the very state π_lo cannot leave.
 """
 
 from __future__ import annotations
@@ -37,6 +45,8 @@ from tamprl.policies.cpu import small_net_cpu_mode
 # Why a proposal was rejected (the ``reason`` of a negative row and of a request).
 PRECONDITION, PREMATURE, DELAYED, UNFINISHED = "precondition", "premature", "delayed", "unfinished"
 COLLISION = "collision"  # π_lo pushed an object (a request only; π_hi's choice was not wrong)
+RECOVERY = "recovery"  # the state a push was caught in (a request only)
+STALLED = "stalled"  # π_lo stood still with its action unfinished (a request only)
 
 
 def exploration_allowed(cfg, episodes: int, plans: int) -> bool:
@@ -48,6 +58,7 @@ def exploration_allowed(cfg, episodes: int, plans: int) -> bool:
 class ExplorationNode:
     def __init__(self, recipe, q_task, neg_buffer, weights, seed: int, run_log=None, name: str = "explore-0"):
         from tamprl.domains import get_domain
+        from tamprl.domains.pickplace2d import geometry as geo
         from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 
         small_net_cpu_mode()
@@ -57,6 +68,7 @@ class ExplorationNode:
         self.q_task, self.neg_buffer, self.weights = q_task, neg_buffer, weights
         self.n_objects = recipe.objects
         self.env = PickPlace2DEnv(recipe.objects, seed=seed)
+        self.grasp_offset = geo.GRASP_OFFSET  # a turn on the spot moves the grasp point this far per radian
         self.rng = np.random.default_rng(seed)
         self.gen = torch.Generator().manual_seed(int(seed) % (2**63))
         self.run_log = run_log
@@ -65,7 +77,8 @@ class ExplorationNode:
         self._policy = None
         self._version = -1
         self.stats = {"episodes": 0, "successes": 0, "negatives": 0, "requests": 0, "dropped": 0, "abandoned": 0,
-                      PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0, COLLISION: 0}
+                      PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0, COLLISION: 0,
+                      RECOVERY: 0, STALLED: 0}
 
     # -- the current policy --
     def policy(self):
@@ -119,6 +132,16 @@ class ExplorationNode:
             moved[world.held] = False
         return bool(moved.any())
 
+    def _stalled(self, poses: deque) -> bool:
+        """Whether the robot stayed within ``stall_distance`` of where the window began
+        (centre and grasp point: a turn on the spot is movement) for ``stall_steps``."""
+        if self.cfg.stall_steps <= 0 or len(poses) < poses.maxlen:
+            return False
+        p = np.asarray(poses)
+        d_centre = np.linalg.norm(p[:, :2] - p[0, :2], axis=1)
+        d_turn = self.grasp_offset * np.abs(np.angle(np.exp(1j * (p[:, 2] - p[0, 2]))))
+        return bool(np.max(d_centre + d_turn) < self.cfg.stall_distance)
+
     @torch.no_grad()
     def explore(self, policy, problem) -> dict:
         """One monitored rollout of ``policy`` on ``problem``: what it added."""
@@ -135,10 +158,11 @@ class ExplorationNode:
         segment = 0
         layout = problem.world.targets
         trusted = World.from_sim(env.sim, layout)  # the state of the last action transition
-        stuck, success, abandoned, collided = 0, False, False, False
+        stuck, success, abandoned, collided, stalled = 0, False, False, False, False
         path = []  # robot x, y per step, for the run log
         recent: deque[World] = deque(maxlen=cfg.push_backup + 1)  # for a collision's request
         resting, own = None, -1  # where objects were when the running action started; its object
+        poses: deque[np.ndarray] = deque(maxlen=max(cfg.stall_steps, 1))  # robot poses in the running action
 
         def negative(reason: str, action: str) -> None:
             if (segment, reason, action) in mistakes:
@@ -153,9 +177,15 @@ class ExplorationNode:
             }, batch_size=[]))
             self.stats[reason] += 1
 
-        def request(reason: str, world: World) -> None:
-            if len(requests) < cfg.requests_per_episode and all(r != reason for r, _ in requests):
+        def request(reason: str, world: World, outranks: bool = False) -> None:
+            """Keep a request (one per reason, ``requests_per_episode`` at most); one that
+            ``outranks`` takes the last place when they are all taken."""
+            if any(r == reason for r, _ in requests):
+                return
+            if len(requests) < cfg.requests_per_episode:
                 requests.append((reason, world.copy()))
+            elif outranks and requests:
+                requests[-1] = (reason, world.copy())
 
         for _ in range(env.max_steps):
             world = World.from_sim(env.sim, layout)
@@ -164,6 +194,9 @@ class ExplorationNode:
             if cfg.push_tolerance > 0 and current is not None and self._pushed(world, resting, own):
                 request(COLLISION, recent[0])
                 self.stats[COLLISION] += 1
+                if cfg.push_recovery:
+                    request(RECOVERY, world)
+                    self.stats[RECOVERY] += 1
                 collided = True
                 if cfg.push_ends_rollout:
                     break
@@ -172,6 +205,12 @@ class ExplorationNode:
             heads = task_policy.heads(logits)
             proposal = features.action_name(int(heads[0].argmax()), [int(h.argmax()) for h in heads[1:]])
             done = current is None or dom.postconditions_hold(world, current)
+            poses.append(world.robot.copy())
+            if not done and self._stalled(poses):
+                request(STALLED, world, outranks=True)  # the state π_lo cannot leave: the one to relabel
+                self.stats[STALLED] += 1
+                stalled = True
+                break
             if proposal != current and done:
                 trusted = world
                 valid = dom.preconditions_hold(world, proposal)
@@ -192,6 +231,7 @@ class ExplorationNode:
                     abandoned = True  # no valid action found: start over
                     break
                 current, segment, stuck = proposal, segment + 1, 0
+                poses.clear()
                 resting, own = world.obj_pos.copy(), features.label(current)[1][0]
             elif proposal != current and not done:
                 request(PREMATURE, trusted)
@@ -210,7 +250,7 @@ class ExplorationNode:
             if bool(td[keys.SUCCESS]):
                 success = True
                 break
-        if not success and not (collided and cfg.push_ends_rollout):
+        if not success and not stalled and not (collided and cfg.push_ends_rollout):
             request(UNFINISHED, trusted)
             if not abandoned:
                 self.stats[UNFINISHED] += 1
@@ -220,7 +260,7 @@ class ExplorationNode:
             requests = []  # the planners are behind: keep the negatives, skip the requests
         for reason, world in requests:
             sub = PickPlaceProblem(world, dict(problem.goal), problem.seed)
-            pushed += bool(self.q_task.push(0, TaskRequest(sub, world.copy(), origin="explore")))
+            pushed += bool(self.q_task.push(0, TaskRequest(sub, world.copy(), origin="explore", reason=reason)))
         if negatives:
             self.neg_buffer.extend(torch.stack(negatives))
         self.stats["episodes"] += 1

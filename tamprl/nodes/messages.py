@@ -18,6 +18,7 @@ class TaskRequest:
     # "base": from the problem distribution (or its replans); "explore": a state the
     # exploration node sent back. Their rows go to separate buffers (``train.mix``).
     origin: str = "base"
+    reason: str = ""  # an exploration request's: what the monitor saw (precondition, stalled, ...)
 
 
 @dataclass

@@ -3,8 +3,8 @@
 Success rates say how often; these categories say where to look: a task policy that
 flips between abstract actions (a decision boundary the motion leaves it on), one
 schema that never reaches its postcondition (a motion failure), an object knocked
-out of place by the robot or by the object it carries, or an object picked up again
-after it was placed.
+out of place by the robot or by the object it carries, an object picked up again
+after it was placed, or a robot that ends the episode standing still.
 """
 
 from __future__ import annotations
@@ -22,9 +22,14 @@ DITHER_SWITCHES = 10  # changes of (schema, parameters) in that window that coun
 STUCK_STEPS = 60  # an abstract action still running after this many steps at the end is stuck
 PUSH_STEP = 0.02  # an object not held that moves this far in one step was pushed
 PUSHED_TOTAL = 0.5  # total pushed displacement that counts as knocking it out of place
+# The robot within STILL_DISTANCE (centre plus the grasp point's turn) over the last
+# STILL_STEPS steps stood still: what the exploration node's stall watch catches with
+# the 5-object recipes' stall_steps: 20 and the default stall_distance.
+STILL_STEPS = 20
+STILL_DISTANCE = 0.05
 
 CATEGORIES = ("dithering", *(f"stuck in {s}" for s in SCHEMA_NAMES), "slow")
-FLAGS = ("pushed", "regrasped a placed object")
+FLAGS = ("pushed", "regrasped a placed object", "stood still at the end")
 # A stuck transfer is one policy's fault or the other's: the object is at its target
 # (the postcondition holds) and π_hi never switches to place, or π_lo stopped short.
 TRANSFER_DETAILS = ("at the target, no switch to place", "stopped short of the target")
@@ -72,6 +77,11 @@ def classify(roll, problem, n_objects: int) -> dict:
         flags.append("pushed")
     if regrasp:
         flags.append("regrasped a placed object")
+    pose = obs[-STILL_STEPS - 1 :, :4]
+    turn = np.abs(np.angle((pose[:, 2] + 1j * pose[:, 3]) / (pose[0, 2] + 1j * pose[0, 3])))
+    moved = np.linalg.norm(pose[:, :2] - pose[0, :2], axis=1) + geo.GRASP_OFFSET * turn
+    if len(obs) > STILL_STEPS and moved.max() < STILL_DISTANCE:
+        flags.append("stood still at the end")
     detail, gap = None, None
     if category == "stuck in transfer":
         _, o, t = runs[-1][0]
