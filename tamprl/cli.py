@@ -169,7 +169,8 @@ def _eval_main(argv: list[str]) -> int:
     parser.add_argument("--goal-sizes", default="", metavar="K[,K...]",
                         help="goals naming only K of the objects (generalization to goal sizes held out of training)")
     parser.add_argument("--targets", default="row", metavar="LAYOUT",
-                        help="target layout: row (training) or edges (the moved-targets generalization test)")
+                        help="target layout: row (the default training one), centre, or edges (the moved-targets "
+                             "generalization test)")
     args = parser.parse_args(argv)
     from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.train import evaluate, load_policy

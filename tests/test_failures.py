@@ -62,3 +62,6 @@ def test_failures_tool_says_whose_fault_a_stuck_transfer_is():
     # 24 and 25 stand where they stalled; 22 flips between objects and keeps moving
     assert all("stood still at the end" in by_seed[s]["flags"] for s in (2000024, 2000025))
     assert "stood still at the end" not in by_seed[2000022]["flags"]
+    # 19 carries can1 to targ7, which is not can1's target: π_hi's target slot is wrong
+    assert "carried an object to a wrong target" in by_seed[2000019]["flags"]
+    assert not any("carried an object to a wrong target" in by_seed[s]["flags"] for s in (2000022, 2000024, 2000025))

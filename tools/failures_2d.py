@@ -5,7 +5,7 @@ transfer is split by whose fault it is: π_hi not switching to place at the targ
 or π_lo stopping short of it.
 
     python tools/failures_2d.py assets/checkpoints/pickplace2d-2obj.pt [--episodes 300] \
-        [--seed 2000000] [--json] [--show 5]
+        [--seed 2000000] [--json] [--show 5] [--targets edges]
 
 It rolls the bare policy (no planner, no monitor), like ``tamprl eval`` on the same
 seeds, so its success rate matches ``tamprl eval CKPT --episodes N --seed S``.
@@ -31,6 +31,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2_000_000, help="first held-out problem seed")
     ap.add_argument("--show", type=int, default=5, help="failed episodes to print in full")
     ap.add_argument("--json", action="store_true", help="print every figure as JSON on the last line")
+    from tamprl.domains.pickplace2d.geometry import TARGET_LAYOUTS
+
+    ap.add_argument("--targets", default="row", choices=TARGET_LAYOUTS,
+                    help="target layout, as for tamprl eval (edges: the moved-targets test)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
@@ -50,11 +54,13 @@ def main() -> None:
         failed.append({"seed": int(problem.seed), **classify(roll, problem, recipe.objects)})
 
     with torch.no_grad():
-        res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, on_failure=on_failure)
+        res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, on_failure=on_failure,
+                       targets=args.targets)
     cats = Counter(f["category"] for f in failed)
     flags = Counter(x for f in failed for x in f["flags"])
     n = args.episodes
-    print(f"# {args.checkpoint}: {recipe.objects} object(s), seeds {args.seed}..{args.seed + n - 1}, "
+    print(f"# {args.checkpoint}: {recipe.objects} object(s), targets {args.targets}, "
+          f"seeds {args.seed}..{args.seed + n - 1}, "
           f"success {100 * res.success_rate:.1f}% ({len(failed)} failed), distance reduced {res.distance_reduced:.1f}%")
     print(f"{'failure':<46}{'episodes':>9}{'% of all':>10}{'% of failed':>13}")
     for c in CATEGORIES:
@@ -71,7 +77,8 @@ def main() -> None:
         print(f"  seed {f['seed']}: {f['category']}{detail}{' [' + ', '.join(f['flags']) + ']' if f['flags'] else ''}; "
               f"placed {f['placed_at_end']}/{f['goal_objects']}; last actions: {runs}")
     if args.json:
-        print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "success_rate": res.success_rate,
+        print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "targets": args.targets,
+                          "success_rate": res.success_rate,
                           "distance_reduced": res.distance_reduced, "mean_length": res.mean_length,
                           "categories": dict(cats), "transfer_details": dict(details), "flags": dict(flags),
                           "failed": failed}))

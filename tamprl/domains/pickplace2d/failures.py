@@ -4,7 +4,8 @@ Success rates say how often; these categories say where to look: a task policy t
 flips between abstract actions (a decision boundary the motion leaves it on), one
 schema that never reaches its postcondition (a motion failure), an object knocked
 out of place by the robot or by the object it carries, an object picked up again
-after it was placed, or a robot that ends the episode standing still.
+after it was placed, a robot that ends the episode standing still, or an object
+carried toward a target its goal does not name (π_hi's target slot).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.execute import TRANSFER_DONE_TOL
-from tamprl.domains.pickplace2d.features import SCHEMA_NAMES
+from tamprl.domains.pickplace2d.features import SCHEMA_INDEX, SCHEMA_NAMES
 from tamprl.domains.pickplace2d.symbolic import target_names
 
 DITHER_WINDOW = 60  # steps at the end of the episode that are checked for flipping
@@ -29,7 +30,7 @@ STILL_STEPS = 20
 STILL_DISTANCE = 0.05
 
 CATEGORIES = ("dithering", *(f"stuck in {s}" for s in SCHEMA_NAMES), "slow")
-FLAGS = ("pushed", "regrasped a placed object", "stood still at the end")
+FLAGS = ("pushed", "regrasped a placed object", "stood still at the end", "carried an object to a wrong target")
 # A stuck transfer is one policy's fault or the other's: the object is at its target
 # (the postcondition holds) and π_hi never switches to place, or π_lo stopped short.
 TRANSFER_DETAILS = ("at the target, no switch to place", "stopped short of the target")
@@ -82,6 +83,11 @@ def classify(roll, problem, n_objects: int) -> dict:
     moved = np.linalg.norm(pose[:, :2] - pose[0, :2], axis=1) + geo.GRASP_OFFSET * turn
     if len(obs) > STILL_STEPS and moved.max() < STILL_DISTANCE:
         flags.append("stood still at the end")
+    # π_hi's target slot: a transfer that ran (STUCK_STEPS or more) toward a target
+    # other than the goal's for that object
+    transfer = SCHEMA_INDEX["transfer"]
+    if any(c[0] == transfer and k >= STUCK_STEPS and problem.goal.get(f"can{c[1]}") != names[c[2]] for c, k in runs):
+        flags.append("carried an object to a wrong target")
     detail, gap = None, None
     if category == "stuck in transfer":
         _, o, t = runs[-1][0]
