@@ -293,13 +293,15 @@ def test_shipped_5_object_checkpoint_evaluates():
     assert res.success_rate >= 0.5 and res.distance_reduced > 50
 
 
-def test_shipped_5_object_push_watch_checkpoint_evaluates():
-    """The 5-object policy with obstacle features, trained with the push watch (73.0% on
-    200 held out): seeded, the same 6 held-out problems every run."""
+def test_shipped_final_5_object_checkpoint_evaluates():
+    """The shipped 5-object policy: obstacle features, trained with the push watch, push
+    recovery and the stall watch (78.5% on 200 held out from seed 2000000). Seeded:
+    problems 2000005-2000010 give 5 successes (2000009 is one of its 43 failures)."""
     policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj.pt")
     assert recipe.objects == 5 and recipe.policy.obstacles == 2 and recipe.exploration.push_tolerance > 0
-    res = evaluate(policy, 5, 6, seed=2_000_000)
-    assert res.success_rate >= 0.5 and res.distance_reduced > 50
+    assert recipe.exploration.push_recovery and recipe.exploration.stall_steps == 20
+    res = evaluate(policy, 5, 6, seed=2_000_005)
+    assert abs(res.success_rate - 5 / 6) < 1e-9 and res.distance_reduced > 75
 
 
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
