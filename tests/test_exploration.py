@@ -152,8 +152,10 @@ def test_a_push_ends_the_rollout_and_requests_a_plan_from_before_the_contact(nod
 def test_push_recovery_requests_the_caught_state_and_the_planner_gets_out_of_the_contact(node_with):
     """With push_recovery the same push (seed 2000017) also sends the state it was
     caught in: can1 already moved, the robot against it. The planner refines a way
-    out from there (SCO forgives what the fixed start violates) that reaches the goal
-    in MuJoCo: the supervision for a π_lo that has run into something."""
+    out from there that reaches the goal in MuJoCo: the supervision for a π_lo that
+    has run into something. (This state happens to be clear of the start's
+    constraints; tests/test_pickplace2d_tamp.py has one that needs SCO's forgiving
+    start.)"""
     from tamprl.domains.pickplace2d.execute import execute_plan
     from tamprl.domains.pickplace2d.world import PickPlaceProblem
     from tamprl.tamp.run import make_solver

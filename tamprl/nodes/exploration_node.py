@@ -58,7 +58,6 @@ def exploration_allowed(cfg, episodes: int, plans: int) -> bool:
 class ExplorationNode:
     def __init__(self, recipe, q_task, neg_buffer, weights, seed: int, run_log=None, name: str = "explore-0"):
         from tamprl.domains import get_domain
-        from tamprl.domains.pickplace2d import geometry as geo
         from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 
         small_net_cpu_mode()
@@ -68,7 +67,6 @@ class ExplorationNode:
         self.q_task, self.neg_buffer, self.weights = q_task, neg_buffer, weights
         self.n_objects = recipe.objects
         self.env = PickPlace2DEnv(recipe.objects, seed=seed)
-        self.grasp_offset = geo.GRASP_OFFSET  # a turn on the spot moves the grasp point this far per radian
         self.rng = np.random.default_rng(seed)
         self.gen = torch.Generator().manual_seed(int(seed) % (2**63))
         self.run_log = run_log
@@ -132,21 +130,11 @@ class ExplorationNode:
             moved[world.held] = False
         return bool(moved.any())
 
-    def _stalled(self, poses: deque) -> bool:
-        """Whether the robot stayed within ``stall_distance`` of where the window began
-        (centre and grasp point: a turn on the spot is movement) for ``stall_steps``."""
-        if self.cfg.stall_steps <= 0 or len(poses) < poses.maxlen:
-            return False
-        p = np.asarray(poses)
-        d_centre = np.linalg.norm(p[:, :2] - p[0, :2], axis=1)
-        d_turn = self.grasp_offset * np.abs(np.angle(np.exp(1j * (p[:, 2] - p[0, 2]))))
-        return bool(np.max(d_centre + d_turn) < self.cfg.stall_distance)
-
     @torch.no_grad()
     def explore(self, policy, problem) -> dict:
         """One monitored rollout of ``policy`` on ``problem``: what it added."""
         from tamprl.domains.pickplace2d import features
-        from tamprl.domains.pickplace2d.world import PickPlaceProblem, World
+        from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, travel
 
         env, dom, cfg = self.env, self.domain, self.cfg
         task_policy = policy.task_policy
@@ -205,8 +193,11 @@ class ExplorationNode:
             heads = task_policy.heads(logits)
             proposal = features.action_name(int(heads[0].argmax()), [int(h.argmax()) for h in heads[1:]])
             done = current is None or dom.postconditions_hold(world, current)
-            poses.append(world.robot.copy())
-            if not done and self._stalled(poses):
+            watch_stall = cfg.stall_steps > 0
+            if watch_stall:
+                poses.append(world.robot)  # World.from_sim builds fresh arrays each step
+            full = watch_stall and len(poses) == cfg.stall_steps
+            if full and not done and travel(np.asarray(poses)) < cfg.stall_distance:
                 request(STALLED, world, outranks=True)  # the state π_lo cannot leave: the one to relabel
                 self.stats[STALLED] += 1
                 stalled = True

@@ -17,6 +17,7 @@ from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.execute import TRANSFER_DONE_TOL
 from tamprl.domains.pickplace2d.features import SCHEMA_INDEX, SCHEMA_NAMES
 from tamprl.domains.pickplace2d.symbolic import target_names
+from tamprl.domains.pickplace2d.world import travel
 
 DITHER_WINDOW = 60  # steps at the end of the episode that are checked for flipping
 DITHER_SWITCHES = 10  # changes of (schema, parameters) in that window that count as dithering
@@ -78,10 +79,9 @@ def classify(roll, problem, n_objects: int) -> dict:
         flags.append("pushed")
     if regrasp:
         flags.append("regrasped a placed object")
-    pose = obs[-STILL_STEPS - 1 :, :4]
-    turn = np.abs(np.angle((pose[:, 2] + 1j * pose[:, 3]) / (pose[0, 2] + 1j * pose[0, 3])))
-    moved = np.linalg.norm(pose[:, :2] - pose[0, :2], axis=1) + geo.GRASP_OFFSET * turn
-    if len(obs) > STILL_STEPS and moved.max() < STILL_DISTANCE:
+    end = obs[-STILL_STEPS - 1 :]
+    poses = np.column_stack([end[:, :2], np.arctan2(end[:, 3], end[:, 2])])  # obs carry cos, sin of the heading
+    if len(obs) > STILL_STEPS and travel(poses) < STILL_DISTANCE:
         flags.append("stood still at the end")
     # π_hi's target slot: a transfer that ran (STUCK_STEPS or more) toward a target
     # other than the goal's for that object

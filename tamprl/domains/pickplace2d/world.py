@@ -113,6 +113,16 @@ class PickPlaceProblem:
         return tuple(f"(at {o} {t})" for o, t in sorted(self.goal.items()))
 
 
+def travel(poses: np.ndarray) -> float:
+    """How far the robot got from the first of ``poses`` (N, 3: x, y, heading): the
+    centre's displacement plus the grasp point's arc of the turn, at most over the
+    window. A turn on the spot is movement; the stall watch and the failure flag
+    "stood still" both read this."""
+    d_centre = np.linalg.norm(poses[:, :2] - poses[0, :2], axis=1)
+    d_turn = geo.GRASP_OFFSET * np.abs(np.angle(np.exp(1j * (poses[:, 2] - poses[0, 2]))))
+    return float(np.max(d_centre + d_turn))
+
+
 def goal_satisfied(obj_pos: np.ndarray, goal: dict[str, str], targets: np.ndarray = geo.TARGETS) -> bool:
     """Every object within its radius of its target (the paper's success test)."""
     targs = target_names()
