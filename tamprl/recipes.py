@@ -92,6 +92,16 @@ class RuntimeConfig:
 
 
 @dataclass
+class PlannerConfig:
+    """Settings of the TAMP solver that teaches (the domain's own options)."""
+
+    # How far beyond touching plans keep the robot and gripper off obstacles (world
+    # units; predicates.SAFETY is the default). A policy imitating the plans tracks them
+    # less closely than MuJoCo's controller does: a wider margin leaves it room.
+    clearance: float = 0.05
+
+
+@dataclass
 class FeedbackConfig:
     motion: bool = False  # warm-start SCO from π_lo rollouts with the deviation cost (paper 3.3)
     motion_after: int = 5  # ... once the training node has published this many weight versions
@@ -168,6 +178,7 @@ class Recipe:
     eval: EvalConfig = field(default_factory=EvalConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
     feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -175,6 +186,10 @@ class Recipe:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    def domain_options(self) -> dict:
+        """What ``make_solver`` passes to the domain."""
+        return {"clearance": self.planner.clearance}
 
 
 def _build(cls, data: dict, where: str, path: str):
@@ -283,6 +298,9 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: runtime.task_nodes and runtime.motion_nodes must be at least 1")
     if recipe.runtime.kind != "rounds" and recipe.policy.kind != "hierarchical":
         raise RecipeError(f"{path}: runtime.kind {recipe.runtime.kind!r} trains the hierarchical policy only")
+    if not 0.0 <= recipe.planner.clearance < 0.3:
+        raise RecipeError(f"{path}: planner.clearance must be in [0, 0.3) (0.3 already blocks placing beside "
+                          f"a filled neighbour target), got {recipe.planner.clearance}")
     if not 0.0 <= recipe.train.ema_decay < 1.0:
         raise RecipeError(f"{path}: train.ema_decay must be in [0, 1), got {recipe.train.ema_decay}")
     if recipe.collect.workers < 1:

@@ -282,6 +282,7 @@ class Trainer:
                 r.domain, r.objects, r.seed * 100_003 + self.round, workers=r.collect.workers,
                 action_noise=r.collect.action_noise, pixels=r.env.pixels, pixel_size=r.env.pixel_size,
                 run_dir=self.run_dir, goal_sizes=r.env.goal_sizes, targets=r.env.targets,
+                domain_options=r.domain_options(),
             )
         stats = self._collector.collect(r.collect.episodes_per_round, self.task_buffer, self.motion_buffer,
                                         desc=f"round {self.round + 1}: expert episodes", progress=self.progress)

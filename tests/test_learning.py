@@ -164,6 +164,11 @@ def test_recipe_errors_name_file_and_key(tmp_path):
     with pytest.raises(RecipeError, match="exploration.stall_steps must be >= 0 and exploration.stall_distance > 0, "
                                           "got 20 and 0.0"):
         load_recipe("recipes/smoke.yaml", ["exploration.stall_steps=20", "exploration.stall_distance=0"])
+    with pytest.raises(RecipeError, match=r"planner.clearance must be in \[0, 0.3\) .* got 0.35"):
+        load_recipe("recipes/smoke.yaml", ["planner.clearance=0.35"])
+    from tamprl.domains.pickplace2d.predicates import SAFETY
+
+    assert load_recipe("recipes/smoke.yaml").domain_options() == {"clearance": SAFETY}  # the recipe default is the domain's
 
 
 def test_per_entry_input_scale_keeps_flags_and_one_hots(tmp_path):

@@ -214,3 +214,30 @@ def test_centre_layout_keeps_objects_off_the_targets():
     from tamprl.recipes import load_recipe
 
     assert load_recipe("recipes/pickplace2d-2obj-tamp-centre.yaml").env.targets == "centre"
+
+
+def _first_grasp_clearance(solution, problem) -> float:
+    """Closest approach of the robot body to an object other than the first grasp's own,
+    beyond touching, over that grasp (t >= 1: the start is given)."""
+    from tamprl.domains.pickplace2d.domain import parse_action
+
+    step = solution.steps[0]
+    own = int(parse_action(step.action)[1][0][3:])
+    others = np.delete(problem.world.obj_pos, own, 0)
+    d = np.linalg.norm(step.traj[1:, None, :2] - others[None], axis=2)
+    return float(d.min() - geo.ROBOT_RADIUS - geo.OBJ_RADIUS)
+
+
+def test_planner_clearance_widens_the_margin_and_still_reaches_the_goal(solver):
+    """Seed 4's first grasp passes an obstacle at the default 0.05; with clearance 0.2 it
+    keeps 0.2 and the plan still executes to the goal in MuJoCo."""
+    problem = sample_problem(5, 4)
+    tight = solver.solve(problem, seed=0)
+    wide_solver = make_solver("pickplace2d", clearance=0.2)
+    wide = wide_solver.solve(problem, seed=0)
+    assert tight.solved and wide.solved
+    assert _first_grasp_clearance(tight, problem) < 0.1
+    assert _first_grasp_clearance(wide, problem) >= 0.2 - 1e-2
+    assert execute_plan(problem, wide.steps).success
+    with pytest.raises(ValueError, match="clearance must be in"):
+        make_solver("pickplace2d", clearance=0.3)

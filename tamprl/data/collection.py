@@ -33,14 +33,15 @@ def env_factory(n_objects: int, seed: int, **kwargs):
     return partial(make_env, n_objects, seed, **kwargs)
 
 
-def make_expert(domain: str, n_objects: int, action_noise: float, seed: int, run_dir=None, node: str = "expert"):
+def make_expert(domain: str, n_objects: int, action_noise: float, seed: int, run_dir=None, node: str = "expert",
+                domain_options: dict | None = None):
     from tamprl.data.run_log import RunLog
     from tamprl.tamp.expert import ExpertPolicy
     from tamprl.tamp.run import make_solver
 
     small_net_cpu_mode()
     log = RunLog(run_dir) if run_dir is not None else None
-    return ExpertPolicy(make_solver(domain), n_objects, action_noise=action_noise, seed=seed, run_log=log, node=node)
+    return ExpertPolicy(make_solver(domain, **(domain_options or {})), n_objects, action_noise=action_noise, seed=seed, run_log=log, node=node)
 
 
 @dataclass
@@ -61,8 +62,10 @@ class SupervisionCollector:
     worker processes costs seconds, a training round should not pay it every time."""
 
     def __init__(self, domain: str, n_objects: int, seed: int, workers: int = 1, action_noise: float = 0.0,
-                 pixels: bool = False, pixel_size: int = 80, run_dir=None, goal_sizes=(), targets: str = "row"):
-        """``run_dir``: the experts log their plans and trajectories to its event log."""
+                 pixels: bool = False, pixel_size: int = 80, run_dir=None, goal_sizes=(), targets: str = "row",
+                 domain_options: dict | None = None):
+        """``run_dir``: the experts log their plans and trajectories to its event log;
+        ``domain_options``: the experts' domain settings (``Recipe.domain_options``)."""
         from torchrl.collectors import Collector, MultiSyncCollector
 
         from tamprl.domains.pickplace2d.env import STEPS_PER_OBJECT
@@ -72,7 +75,7 @@ class SupervisionCollector:
         seeds = [seed * 1_000 + w for w in range(workers)] if workers > 1 else [seed]
         envs = [partial(make_env, n_objects, s, pixels, pixel_size, goal_sizes=tuple(goal_sizes), targets=targets)
                 for s in seeds]
-        experts = [partial(make_expert, domain, n_objects, action_noise, s, run_dir, f"expert-{w}")
+        experts = [partial(make_expert, domain, n_objects, action_noise, s, run_dir, f"expert-{w}", domain_options)
                    for w, s in enumerate(seeds)]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -37,7 +37,7 @@ class MotionNode:
 
         small_net_cpu_mode()
         self.recipe = recipe
-        self.solver = make_solver(recipe.domain)
+        self.solver = make_solver(recipe.domain, **recipe.domain_options())
         self.domain = self.solver.domain
         self.q_task, self.q_motion = q_task, q_motion
         self.task_buffer, self.motion_buffer = task_buffer, motion_buffer

@@ -37,12 +37,13 @@ class PlanRun:
         }
 
 
-def make_solver(domain_name: str, planner: str = "ff", qp_solver: str | None = None) -> TAMPSolver:
+def make_solver(domain_name: str, planner: str = "ff", qp_solver: str | None = None, **domain_options) -> TAMPSolver:
+    """``domain_options``: the domain's own settings (``clearance``: ``Recipe.domain_options``)."""
     from tamprl.domains import get_domain
     from tamprl.task.planners import get_planner
 
     sco = SCOConfig() if qp_solver is None else SCOConfig(qp_solver=qp_solver)
-    domain = get_domain(domain_name)
+    domain = get_domain(domain_name, **domain_options)
     options = getattr(domain, "planner_options", {}).get(planner, {})
     return TAMPSolver(domain, get_planner(planner, **options), TAMPConfig(sco=sco))
 

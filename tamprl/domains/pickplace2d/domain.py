@@ -15,7 +15,7 @@ import numpy as np
 from tamprl.core.predicate import Violation
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.predicates import OBSTRUCTION_PREDICATES, STANDOFF
-from tamprl.domains.pickplace2d.schemas import SCHEMAS
+from tamprl.domains.pickplace2d.schemas import SCHEMAS, make_schemas
 from tamprl.domains.pickplace2d.symbolic import domain_pddl, problem_pddl, target_names
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, heading
 from tamprl.motion.resample import resample
@@ -71,6 +71,12 @@ class PickPlace2DDomain:
     planner_options = {"ff": {"achievers": "cover"}}
     # Path length when a rollout is resampled to a horizon: |dx| + |dy| + 0.3 |dtheta|.
     path_weights = np.array([1.0, 1.0, 0.3])
+
+    def __init__(self, clearance: float | None = None):
+        """``clearance``: how far beyond touching plans keep off obstacles (recipe key
+        ``planner.clearance``; None: ``predicates.SAFETY``)."""
+        if clearance is not None:
+            self.schemas = make_schemas(clearance)
 
     # -- task planning --
     def ground_task(self, world: World, extra: frozenset[str], goal: tuple[str, ...]) -> GroundTask:

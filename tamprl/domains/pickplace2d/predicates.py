@@ -7,6 +7,8 @@ all samples and all obstacles at once.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from tamprl.core.predicate import Predicate
@@ -15,6 +17,9 @@ from tamprl.domains.pickplace2d.symbolic import target_names
 from tamprl.domains.pickplace2d.world import World
 
 # Clearance kept beyond touching, so tracking error in MuJoCo does not turn into contact.
+# The default; a recipe's ``planner.clearance`` builds the domain with another
+# (:func:`clearance_predicates`): a policy imitating the plans tracks them less closely
+# than MuJoCo's controller does.
 SAFETY = 0.05
 # How far behind the object the grasp point starts its straight final approach, and
 # how far the gripper backs off after placing.
@@ -54,21 +59,21 @@ def _others(world: World, exclude: set[int]) -> list[int]:
     return [i for i in range(world.n_objects) if i not in exclude and i != world.held]
 
 
-def _robot_clear(world: World, args):
+def _robot_clear(world: World, args, safety: float = SAFETY):
     """Robot body clear of every object that is not held; the action's own object may
     come as close as touching (a grasp ends with the body 0.61 from its centre)."""
     (own,) = args[:1]
     idx = _others(world, set())
     own_i = world.index(own)
-    radii = np.array([geo.ROBOT_RADIUS + geo.OBJ_RADIUS + (0.0 if i == own_i else SAFETY) for i in idx])
+    radii = np.array([geo.ROBOT_RADIUS + geo.OBJ_RADIUS + (0.0 if i == own_i else safety) for i in idx])
     return _clearance(0.0, world.obj_pos[idx], radii, [(world.names[i], own) for i in idx])
 
 
-def _gripper_clear(world: World, args):
+def _gripper_clear(world: World, args, safety: float = SAFETY):
     """Fingers (and any held object) clear of every object other than the action's own."""
     own_i = world.index(args[0])
     idx = _others(world, {own_i})
-    radii = np.full(len(idx), geo.GRIPPER_RADIUS + geo.OBJ_RADIUS + SAFETY)
+    radii = np.full(len(idx), geo.GRIPPER_RADIUS + geo.OBJ_RADIUS + safety)
     return _clearance(geo.GRASP_OFFSET, world.obj_pos[idx], radii, [(world.names[i], args[0]) for i in idx])
 
 
@@ -80,12 +85,12 @@ def _approach_clear(world: World, args):
     )
 
 
-def _retreat_clear(world: World, args):
+def _retreat_clear(world: World, args, safety: float = SAFETY):
     """After a transfer, the pose the robot will back off to must be free (the body
     ends STANDOFF behind where it stands)."""
     own_i = world.index(args[0])
     idx = _others(world, {own_i})
-    radii = np.full(len(idx), geo.ROBOT_RADIUS + geo.OBJ_RADIUS + SAFETY)
+    radii = np.full(len(idx), geo.ROBOT_RADIUS + geo.OBJ_RADIUS + safety)
     return _clearance(-STANDOFF, world.obj_pos[idx], radii, [(world.names[i], args[0]) for i in idx])
 
 
@@ -168,10 +173,20 @@ def _heading_fixed(world: World, args):
     return fn
 
 
-ROBOT_CLEAR = Predicate("robot-clear", ("obj",), "ineq", _robot_clear)
-GRIPPER_CLEAR = Predicate("gripper-clear", ("obj",), "ineq", _gripper_clear)
+def clearance_predicates(safety: float = SAFETY) -> tuple[Predicate, Predicate, Predicate]:
+    """robot-clear, gripper-clear and retreat-clear keeping ``safety`` beyond touching."""
+    if not 0.0 <= safety < 0.3:  # 0.3 already blocks placing beside a filled neighbour target
+        raise ValueError(f"obstacle clearance must be in [0, 0.3), got {safety}")
+
+    return (
+        Predicate("robot-clear", ("obj",), "ineq", partial(_robot_clear, safety=safety)),
+        Predicate("gripper-clear", ("obj",), "ineq", partial(_gripper_clear, safety=safety)),
+        Predicate("retreat-clear", ("obj",), "ineq", partial(_retreat_clear, safety=safety)),
+    )
+
+
+ROBOT_CLEAR, GRIPPER_CLEAR, RETREAT_CLEAR = clearance_predicates()
 APPROACH_CLEAR = Predicate("approach-clear", ("obj",), "ineq", _approach_clear)
-RETREAT_CLEAR = Predicate("retreat-clear", ("obj",), "ineq", _retreat_clear)
 IN_WORKSPACE = Predicate("in-workspace", (), "ineq", _in_workspace)
 AT_GRASP = Predicate("at-grasp", ("obj",), "eq", _at_grasp)
 PREGRASP = Predicate("pregrasp", ("obj",), "eq", _pregrasp)
