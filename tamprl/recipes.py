@@ -11,6 +11,7 @@ from pathlib import Path
 import yaml
 
 INPUT_SCALES = ("per-entry", "uniform")  # policy.input_scale
+MOTION_INPUTS = ("all", "relative")  # policy.motion_inputs
 
 
 class RecipeError(ValueError):
@@ -74,6 +75,13 @@ class PolicyConfig:
     # π_lo's view of obstacles: the attention adds this many nearest other objects, seen
     # from the grasp point (features.obstacle_features). 0: every checkpoint before it.
     obstacles: int = 0
+    # What π_lo reads besides the attention: "all" (observation and LIDAR: every
+    # checkpoint before this key) or "relative" (the gripper flag only: no absolute
+    # position, so targets moved at test time look like those of training).
+    motion_inputs: str = "all"
+    # π_hi's target slot starts from the held object's goal target (a fixed logit
+    # bias, features.target_prior); false: learned from the goal vector alone.
+    target_prior: bool = False
 
 
 @dataclass
@@ -331,6 +339,12 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if recipe.policy.input_scale not in INPUT_SCALES:
         raise RecipeError(f"{path}: policy.input_scale must be one of {', '.join(INPUT_SCALES)}, "
                           f"got {recipe.policy.input_scale!r}")
+    if recipe.policy.motion_inputs not in MOTION_INPUTS:
+        raise RecipeError(f"{path}: policy.motion_inputs must be one of {', '.join(MOTION_INPUTS)}, "
+                          f"got {recipe.policy.motion_inputs!r}")
+    if recipe.policy.kind != "hierarchical" and (recipe.policy.motion_inputs != "all" or recipe.policy.target_prior):
+        raise RecipeError(f"{path}: policy.motion_inputs and policy.target_prior shape π_lo and π_hi, which only "
+                          f"policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
     if not isinstance(recipe.policy.obstacles, int) or not 0 <= recipe.policy.obstacles <= 4:
         raise RecipeError(f"{path}: policy.obstacles must be an integer from 0 to 4 (nearest other objects "
                           f"π_lo sees), got {recipe.policy.obstacles!r}")

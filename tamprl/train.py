@@ -55,12 +55,14 @@ def build_policy(recipe: Recipe):
         tuple(recipe.policy.task_hidden),
         goal_features=lambda o, g: features.task_features(o, g, n), goal_features_dim=features.task_features_dim(n),
         input_scales=sc and [sc["observation"], sc["goal"]],
+        logit_prior=(lambda o, g: features.target_prior(o, g, n)) if recipe.policy.target_prior else None,
     )
     k = recipe.policy.obstacles
     attention = AttentionModule(lambda o, t, p, g: features.attention(o, t, p, n, g, obstacles=k))
     motion = MotionPolicy(
         obs_dim(n), geo.LIDAR_BEAMS, features.attention_dim(k), 4, len(features.SCHEMA_NAMES),
         tuple(recipe.policy.motion_hidden), input_scales=sc and [sc["observation"], sc["lidar"]],
+        observation_entries=features.relative_entries(n) if recipe.policy.motion_inputs == "relative" else None,
     )
     return HierarchicalPolicy(task, attention, motion)
 

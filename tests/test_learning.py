@@ -14,11 +14,77 @@ from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
 from tamprl.data import buffers as B
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
+from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 from tamprl.objectives import MotionImitationLoss, TaskImitationLoss
 from tamprl.recipes import RecipeError, Recipe, load_recipe
 from tamprl.train import Trainer, build_policy, evaluate, load_policy
 
+
+
+def test_relative_motion_inputs_ignore_where_the_robot_is():
+    """policy.motion_inputs: relative: π_lo reads the attention and the gripper flag, so
+    moving the whole scene (robot, objects, targets) leaves its control unchanged, and
+    LIDAR is no input; the default reads both."""
+    r = Recipe(objects=2)
+    r.policy.motion_inputs, r.policy.obstacles = "relative", 2
+    policy = build_policy(r)
+    assert keys.LIDAR not in policy.motion_policy.in_keys
+    env = PickPlace2DEnv(2, seed=0)
+    td = env.reset()
+    shifted = td.clone()
+    obs = shifted[keys.OBSERVATION].clone()
+    shift = torch.tensor([1.5, -0.7])
+    obs[:2] += shift
+    obs[5:9] += shift.repeat(2)
+    goal = shifted[keys.GOAL].clone().unflatten(-1, (2, geo.N_TARGETS + 2))
+    goal[..., geo.N_TARGETS:] += shift
+    shifted[keys.OBSERVATION], shifted[keys.GOAL] = obs, goal.flatten(-2)
+    shifted[keys.LIDAR] = torch.rand_like(shifted[keys.LIDAR])
+    torch.manual_seed(0)
+    with torch.no_grad():
+        td = policy(td)  # π_hi's choice (it reads absolute positions), then π_lo on both scenes
+        shifted[keys.TASK], shifted[keys.TASK_PARAMS] = td[keys.TASK], td[keys.TASK_PARAMS]
+        b = policy.motion_policy(policy.attention(shifted))[keys.ACTION]
+    assert torch.allclose(td[keys.ACTION], b, atol=1e-5)
+    _, batch = _labelled_batch()
+    out = MotionImitationLoss(policy.motion_policy, attention=policy.attention)(batch)
+    out["loss_motion"].backward()
+    assert policy.motion_policy.nets[0][0].weight.grad.abs().sum() > 0
+    r.policy.motion_inputs = "all"
+    default = build_policy(r)
+    assert keys.LIDAR in default.motion_policy.in_keys
+    with torch.no_grad():  # the default reads the absolute positions and LIDAR: it moves
+        a = default.motion_policy(default.attention(td.clone()))[keys.ACTION]
+        b = default.motion_policy(default.attention(shifted))[keys.ACTION]
+    assert not torch.allclose(a, b, atol=1e-3)
+    with pytest.raises(RecipeError, match="policy.motion_inputs must be one of all, relative, got 'none'"):
+        load_recipe("recipes/smoke.yaml", ["policy.motion_inputs=none"])
+    with pytest.raises(RecipeError, match="only policy.kind 'hierarchical' has"):
+        load_recipe("recipes/pickplace2d-1obj-flat.yaml", ["policy.target_prior=true"])
+
+
+def test_target_prior_picks_the_held_objects_goal_target():
+    """policy.target_prior: an untrained π_hi already names the held object's goal
+    target in a transfer's target slot; an object the goal leaves out gets no bias."""
+    r = Recipe(objects=2)
+    r.policy.target_prior = True
+    policy = build_policy(r)
+    g = torch.zeros(2, geo.N_TARGETS + 2)
+    g[0, 5], g[1, 2] = 1.0, 1.0  # can0 -> targ5, can1 -> targ2
+    g[:, geo.N_TARGETS:] = torch.tensor([[3.0, 1.0], [-2.0, 1.0]])
+    obs = torch.zeros(11)
+    obs[2], obs[4] = 1.0, 1.0  # heading +x, gripper closed
+    transfer = features.SCHEMA_INDEX["transfer"]
+    for held, want in ((0, 5), (1, 2)):
+        o = obs.clone()
+        o[9 + held] = 1.0
+        td = TensorDict({keys.OBSERVATION: o[None], keys.GOAL: g.flatten()[None]}, [1])
+        heads = policy.task_policy.heads(policy.task_policy.logits(td), torch.tensor([transfer]))
+        assert int(heads[2].argmax(-1)) == want
+    prior = features.target_prior(obs[None], torch.zeros(1, 2 * (geo.N_TARGETS + 2)), 2)
+    assert prior.abs().sum() == 0  # nothing held the goal names: no bias
+    assert prior.shape[-1] == 3 * (1 + 2 + geo.N_TARGETS)
 
 def tiny_recipe(**over) -> Recipe:
     r = Recipe(objects=1)

@@ -37,17 +37,28 @@ class MotionPolicy(TensorDictModuleBase):
     row runs only its own net."""
 
     def __init__(self, obs_dim: int, lidar_dim: int, attention_dim: int, action_dim: int, n_types: int,
-                 hidden: tuple[int, ...] = (64, 64), input_scales=None):
+                 hidden: tuple[int, ...] = (64, 64), input_scales=None, observation_entries=None):
         """``input_scales``: per-entry scales of the observation and the LIDAR ranges
-        (see :class:`InputScale`); the attention features enter as they are."""
+        (see :class:`InputScale`); the attention features enter as they are.
+        ``observation_entries``: keep only these observation entries, unscaled, and no
+        LIDAR (``policy.motion_inputs: relative``): nothing absolute is left, so a
+        target moved where training never went looks like one it has seen."""
         super().__init__()
-        self.in_keys = [keys.OBSERVATION, keys.LIDAR, keys.ATTENTION, keys.TASK]
+        self.relative = observation_entries is not None
+        self.in_keys = [keys.OBSERVATION] + ([] if self.relative else [keys.LIDAR]) + [keys.ATTENTION, keys.TASK]
         self.scale = InputScale(input_scales)
         self.out_keys = [keys.ACTION]
+        if self.relative:
+            self.register_buffer("observation_entries", torch.as_tensor(observation_entries, dtype=torch.long))
+            obs_dim, lidar_dim = len(observation_entries), 0
         self.nets = nn.ModuleList(mlp(obs_dim + lidar_dim + attention_dim, action_dim, hidden) for _ in range(n_types))
 
     def controls(self, td) -> torch.Tensor:
-        x = torch.cat([self.scale(td.get(keys.OBSERVATION), td.get(keys.LIDAR)), td.get(keys.ATTENTION)], dim=-1)
+        if self.relative:
+            own = td.get(keys.OBSERVATION)[..., self.observation_entries]
+        else:
+            own = self.scale(td.get(keys.OBSERVATION), td.get(keys.LIDAR))
+        x = torch.cat([own, td.get(keys.ATTENTION)], dim=-1)
         task = td.get(keys.TASK).long().clamp(0, len(self.nets) - 1)
         if task.numel() == 1:  # one env stepping (rollouts, warm starts): only its schema's net
             return self.nets[int(task)](x)

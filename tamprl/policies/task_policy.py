@@ -24,12 +24,15 @@ class TaskPolicy(TensorDictModuleBase):
 
     def __init__(self, obs_dim: int, goal_dim: int, n_types: int, slot_sizes: tuple[int, ...],
                  slot_used: torch.Tensor, hidden: tuple[int, ...] = (96, 96), lidar_dim: int = 0,
-                 goal_features=None, goal_features_dim: int = 0, input_scales=None):
+                 goal_features=None, goal_features_dim: int = 0, input_scales=None, logit_prior=None):
         """``goal_features(observation, goal)``: optional domain features appended
         unscaled (e.g. each object's displacement to its target). ``input_scales``:
-        one per-entry scale per input key (see :class:`InputScale`)."""
+        one per-entry scale per input key (see :class:`InputScale`).
+        ``logit_prior(observation, goal)``: optional fixed bias on the trunk's output
+        (e.g. toward the held object's goal target); the trunk learns the residual."""
         super().__init__()
         self.goal_features = goal_features
+        self.logit_prior = logit_prior
         self.in_keys = [keys.OBSERVATION, keys.GOAL] + ([keys.LIDAR] if lidar_dim else [])
         self.out_keys = [keys.TASK, keys.TASK_PARAMS, keys.TASK_LOGITS]
         self.n_types = n_types
@@ -42,7 +45,10 @@ class TaskPolicy(TensorDictModuleBase):
         x = self.scale(*(td.get(k) for k in self.in_keys))
         if self.goal_features is not None:
             x = torch.cat([x, self.goal_features(td.get(keys.OBSERVATION), td.get(keys.GOAL))], dim=-1)
-        return self.trunk(x)
+        out = self.trunk(x)
+        if self.logit_prior is not None:
+            out = out + self.logit_prior(td.get(keys.OBSERVATION), td.get(keys.GOAL))
+        return out
 
     def heads(self, logits: torch.Tensor, task: torch.Tensor | None = None) -> list[torch.Tensor]:
         """[type logits, slot-0 logits, slot-1 logits, ...], the slot logits being those

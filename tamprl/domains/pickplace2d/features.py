@@ -143,6 +143,26 @@ def held_target(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -
     return (held[..., None] * onehots).sum(-2)
 
 
+# Logit added to the held object's goal target in π_hi's target slots (policy.target_prior).
+TARGET_PRIOR = 10.0
+
+
+def target_prior(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """(..., n_types (1 + n + N_TARGETS)): a bias on π_hi's logits, TARGET_PRIOR on the
+    held object's goal target in the target slot of every type that has one, 0 elsewhere.
+
+    Why: a held object goes to its own goal target. Learned from the goal vector, the
+    slot follows the target positions it was trained on; with the targets moved to the
+    edges at test time it picked a wrong target in 36 of 100 episodes. The trunk still
+    learns the residual (an object the goal leaves out gets no bias)."""
+    ht = held_target(observation, goal, n_objects)  # (..., N_TARGETS)
+    n_types = len(SCHEMA_NAMES)
+    used = SLOT_USED[:, 1].to(ht.dtype).to(ht.device)[:, None]  # (n_types, 1)
+    targ = TARGET_PRIOR * used * ht[..., None, :]  # (..., n_types, N_TARGETS)
+    per_type = torch.cat([targ.new_zeros(*targ.shape[:-1], n_objects), targ], -1).flatten(-2)
+    return torch.cat([per_type.new_zeros(*per_type.shape[:-1], n_types), per_type], -1)
+
+
 def task_features(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:
     """What π_hi gets besides the observation and the goal: (..., 3 n + N_TARGETS)."""
     return torch.cat([goal_progress(observation, goal, n_objects), held_target(observation, goal, n_objects)], -1)
@@ -150,6 +170,12 @@ def task_features(observation: torch.Tensor, goal: torch.Tensor, n_objects: int)
 
 def task_features_dim(n_objects: int) -> int:
     return 3 * n_objects + geo.N_TARGETS
+
+
+def relative_entries(n_objects: int) -> list[int]:
+    """Observation entries π_lo keeps with ``policy.motion_inputs: relative``: the
+    gripper flag only (the attention carries the rest, in the frames that matter)."""
+    return [4]
 
 
 def input_scales(n_objects: int) -> dict[str, torch.Tensor]:
