@@ -41,12 +41,14 @@ def test_relative_motion_inputs_ignore_where_the_robot_is():
     goal[..., geo.N_TARGETS:] += shift
     shifted[keys.OBSERVATION], shifted[keys.GOAL] = obs, goal.flatten(-2)
     shifted[keys.LIDAR] = torch.rand_like(shifted[keys.LIDAR])
-    torch.manual_seed(0)
-    with torch.no_grad():
-        td = policy(td)  # π_hi's choice (it reads absolute positions), then π_lo on both scenes
-        shifted[keys.TASK], shifted[keys.TASK_PARAMS] = td[keys.TASK], td[keys.TASK_PARAMS]
-        b = policy.motion_policy(policy.attention(shifted))[keys.ACTION]
-    assert torch.allclose(td[keys.ACTION], b, atol=1e-5)
+    targ0 = int(td[keys.GOAL].unflatten(-1, (2, geo.N_TARGETS + 2))[0, : geo.N_TARGETS].argmax())
+    for task, params in ((0, [0, -1]), (1, [0, targ0])):  # grasp can0; carry it to its target
+        for t in (td, shifted):
+            t[keys.TASK], t[keys.TASK_PARAMS] = torch.tensor(task), torch.tensor(params)
+        with torch.no_grad():
+            a = policy.motion_policy(policy.attention(td.clone()))[keys.ACTION]
+            b = policy.motion_policy(policy.attention(shifted.clone()))[keys.ACTION]
+        assert torch.allclose(a, b, atol=1e-5)
     _, batch = _labelled_batch()
     out = MotionImitationLoss(policy.motion_policy, attention=policy.attention)(batch)
     out["loss_motion"].backward()
@@ -56,7 +58,7 @@ def test_relative_motion_inputs_ignore_where_the_robot_is():
     assert keys.LIDAR in default.motion_policy.in_keys
     with torch.no_grad():  # the default reads the absolute positions and LIDAR: it moves
         a = default.motion_policy(default.attention(td.clone()))[keys.ACTION]
-        b = default.motion_policy(default.attention(shifted))[keys.ACTION]
+        b = default.motion_policy(default.attention(shifted.clone()))[keys.ACTION]
     assert not torch.allclose(a, b, atol=1e-3)
     with pytest.raises(RecipeError, match="policy.motion_inputs must be one of all, relative, got 'none'"):
         load_recipe("recipes/smoke.yaml", ["policy.motion_inputs=none"])
