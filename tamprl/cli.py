@@ -28,6 +28,8 @@ def _plan_main(argv: list[str]) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--planner", default="ff", help="task planner: ff or fast-downward")
     parser.add_argument("--qp-solver", default=None, help="qpsolvers backend (default: see tools/bench_qp.py)")
+    parser.add_argument("--clearance", type=float, default=None,
+                        help="how far beyond touching paths keep off obstacles (a recipe's planner.clearance; default 0.05)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last stdout line")
     parser.add_argument("--plot", metavar="FILE.png", help="draw walls, objects, targets and trajectories")
     args = parser.parse_args(argv)
@@ -44,7 +46,8 @@ def _plan_main(argv: list[str]) -> int:
             raise ValueError(
                 f"--qp-solver {args.qp_solver!r} is not installed; available: {', '.join(qpsolvers.available_solvers)}"
             )
-        solver = make_solver(args.domain, args.planner, args.qp_solver)
+        options = {} if args.clearance is None else {"clearance": args.clearance}
+        solver = make_solver(args.domain, args.planner, args.qp_solver, **options)
     except (ValueError, UnknownDomain, UnknownPlannerError) as exc:
         print(f"tamprl plan: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

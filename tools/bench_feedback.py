@@ -53,7 +53,7 @@ def main() -> None:
     n = args.objects or recipe.objects
     if n != recipe.objects:
         raise SystemExit(f"{args.checkpoint}: trained for {recipe.objects} objects; π_lo's inputs fix that count")
-    solver = make_solver(recipe.domain)
+    solver = make_solver(recipe.domain, **recipe.domain_options())
     warm = PolicyWarmStart(policy, n)
     rows = []
     for seed in tqdm(range(args.seed, args.seed + args.problems), desc="problems", disable=args.json):
