@@ -76,11 +76,13 @@ class PolicyConfig:
     # from the grasp point (features.obstacle_features). 0: every checkpoint before it.
     obstacles: int = 0
     # What π_lo reads besides the attention: "all" (observation and LIDAR: every
-    # checkpoint before this key) or "relative" (the gripper flag only: no absolute
+    # checkpoint before this key) or "relative" (the heading and the gripper flag: no
     # position, so targets moved at test time look like those of training).
     motion_inputs: str = "all"
     # π_hi's target slot starts from the held object's goal target (a fixed logit
-    # bias, features.target_prior); false: learned from the goal vector alone.
+    # bias, features.target_prior); false: learned from the goal vector alone. The
+    # exploration node then all but never samples another target for a held object
+    # the goal names (e^-10 at temperature 1): that slot gets no task feedback.
     target_prior: bool = False
 
 

@@ -31,7 +31,7 @@ from tamprl.objectives import MotionImitationLoss, TaskImitationLoss
 from tamprl.policies import FlatPolicy, HierarchicalPolicy, MotionPolicy, TaskPolicy
 from tamprl.policies.cpu import small_net_cpu_mode
 from tamprl.policies.motion_policy import AttentionModule
-from tamprl.recipes import Recipe
+from tamprl.recipes import PolicyConfig, Recipe
 
 CHECKPOINT = "checkpoint.pt"
 # Mixed batches (train.mix) draw a share from each buffer; TorchRL warns at every sample
@@ -171,10 +171,13 @@ def read_checkpoint(recipe: Recipe, run_dir: str | Path) -> dict | None:
     state = torch.load(ck, weights_only=False)
     if state.get("recipe", {}).get("objects") != recipe.objects:
         raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {recipe.objects}")
-    saved = _with_legacy_defaults(state.get("recipe", {}))["policy"]["input_scale"]
-    if saved != recipe.policy.input_scale:
-        raise ValueError(f"{ck}: the policy was trained with policy.input_scale {saved!r}, the recipe says "
-                         f"{recipe.policy.input_scale!r}; resume with policy.input_scale={saved}")
+    saved_policy = _with_legacy_defaults(state.get("recipe", {}))["policy"]
+    defaults = PolicyConfig()
+    for key in ("input_scale", "motion_inputs", "target_prior"):  # they change what the weights mean
+        saved, now = saved_policy.get(key, getattr(defaults, key)), getattr(recipe.policy, key)
+        if saved != now:
+            raise ValueError(f"{ck}: the policy was trained with policy.{key} {saved!r}, the recipe says "
+                             f"{now!r}; resume with policy.{key}={saved}")
     return state
 
 

@@ -38,7 +38,7 @@ def test_plan_is_deterministic():
         (("--domain", "kitchen"), "unknown domain 'kitchen'"),
         (("--planner", "graphplan"), "unknown planner 'graphplan'"),
         (("--qp-solver", "nosuch"), "--qp-solver 'nosuch' is not installed"),
-        (("--clearance", "0.4"), "obstacle clearance must be in [0, 0.3), got 0.4"),
+        (("--clearance", "0.4"), "--clearance 0.4: must be in [0, 0.3)"),
     ],
 )
 def test_bad_input_exits_2_with_message(args, needle):

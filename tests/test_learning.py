@@ -22,10 +22,11 @@ from tamprl.train import Trainer, build_policy, evaluate, load_policy
 
 
 
-def test_relative_motion_inputs_ignore_where_the_robot_is():
-    """policy.motion_inputs: relative: π_lo reads the attention and the gripper flag, so
-    moving the whole scene (robot, objects, targets) leaves its control unchanged, and
-    LIDAR is no input; the default reads both."""
+def test_relative_motion_inputs_ignore_where_the_robot_is(tmp_path):
+    """policy.motion_inputs: relative: π_lo reads the attention, the heading and the
+    gripper flag, so moving the whole scene (robot, objects, targets) leaves its control
+    unchanged, and LIDAR is no input; the default reads both. A resumed run must keep
+    the setting."""
     r = Recipe(objects=2)
     r.policy.motion_inputs, r.policy.obstacles = "relative", 2
     policy = build_policy(r)
@@ -60,6 +61,19 @@ def test_relative_motion_inputs_ignore_where_the_robot_is():
         a = default.motion_policy(default.attention(td.clone()))[keys.ACTION]
         b = default.motion_policy(default.attention(shifted.clone()))[keys.ACTION]
     assert not torch.allclose(a, b, atol=1e-3)
+    from tamprl.train import read_checkpoint
+
+    r.policy.motion_inputs = "relative"
+    run = tmp_path / "run"
+    run.mkdir()
+    torch.save({"recipe": r.to_dict(), "policy": {}}, run / "checkpoint.pt")
+    with pytest.raises(ValueError, match="trained with policy.motion_inputs 'relative', the recipe says 'all'; "
+                                         "resume with policy.motion_inputs=relative"):
+        read_checkpoint(Recipe(objects=2), run)
+    old = Recipe(objects=2).to_dict()
+    old["policy"] = {k: v for k, v in old["policy"].items() if k not in ("motion_inputs", "target_prior")}
+    torch.save({"recipe": old, "policy": {}}, run / "checkpoint.pt")
+    assert read_checkpoint(Recipe(objects=2), run) is not None  # saved before the keys: the defaults
     with pytest.raises(RecipeError, match="policy.motion_inputs must be one of all, relative, got 'none'"):
         load_recipe("recipes/smoke.yaml", ["policy.motion_inputs=none"])
     with pytest.raises(RecipeError, match="only policy.kind 'hierarchical' has"):

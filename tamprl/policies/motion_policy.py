@@ -41,8 +41,8 @@ class MotionPolicy(TensorDictModuleBase):
         """``input_scales``: per-entry scales of the observation and the LIDAR ranges
         (see :class:`InputScale`); the attention features enter as they are.
         ``observation_entries``: keep only these observation entries, unscaled, and no
-        LIDAR (``policy.motion_inputs: relative``): nothing absolute is left, so a
-        target moved where training never went looks like one it has seen."""
+        LIDAR (``policy.motion_inputs: relative``): no position is left, so a target
+        moved where training never went looks like one it has seen."""
         super().__init__()
         self.relative = observation_entries is not None
         self.in_keys = [keys.OBSERVATION] + ([] if self.relative else [keys.LIDAR]) + [keys.ATTENTION, keys.TASK]
