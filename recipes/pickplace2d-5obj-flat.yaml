@@ -4,3 +4,5 @@ objects: 5
 train:
   rounds: 60
   time_budget_min: 90
+planner:
+  clearance: 0.2  # the same teacher as the other 5-object recipes

@@ -21,6 +21,8 @@ runtime:
   publish_every: 500
   train_steps_per_plan: 75  # gradient steps per delivered plan, at most
   round_min: 3.0
+planner:
+  clearance: 0.2  # plans pass obstacles 0.2 off, not 0.05: room for π_lo's tracking error (82.5% against 78.5%)
 policy:
   obstacles: 2  # π_lo sees the 2 nearest other objects from the grasp point
 buffers:

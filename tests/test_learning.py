@@ -382,11 +382,13 @@ def test_shipped_5_object_checkpoint_evaluates():
 
 def test_shipped_final_5_object_checkpoint_evaluates():
     """The shipped 5-object policy: obstacle features, trained with the push watch, push
-    recovery and the stall watch (78.5% on 200 held out from seed 2000000). Seeded:
-    problems 2000005-2000010 give 5 successes (2000009 is one of its 43 failures)."""
+    recovery, the stall watch and plans keeping 0.2 off obstacles (82.5% on 200 held out
+    from seed 2000000). Seeded: problems 2000005-2000010 give 5 successes (2000010 is
+    one of its 35 failures)."""
     policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj.pt")
     assert recipe.objects == 5 and recipe.policy.obstacles == 2 and recipe.exploration.push_tolerance > 0
     assert recipe.exploration.push_recovery and recipe.exploration.stall_steps == 20
+    assert recipe.planner.clearance == 0.2
     res = evaluate(policy, 5, 6, seed=2_000_005)
     assert abs(res.success_rate - 5 / 6) < 1e-9 and res.distance_reduced > 75
 
