@@ -56,6 +56,7 @@ def build_policy(recipe: Recipe):
         goal_features=lambda o, g: features.task_features(o, g, n), goal_features_dim=features.task_features_dim(n),
         input_scales=sc and [sc["observation"], sc["goal"]],
         logit_prior=(lambda o, g: features.target_prior(o, g, n)) if recipe.policy.target_prior else None,
+        slot_rule=(lambda o, g, t, p: features.held_target_rule(o, g, t, p, n)) if recipe.policy.target_prior else None,
     )
     k = recipe.policy.obstacles
     attention = AttentionModule(lambda o, t, p, g: features.attention(o, t, p, n, g, obstacles=k))

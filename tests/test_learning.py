@@ -82,7 +82,8 @@ def test_relative_motion_inputs_ignore_where_the_robot_is(tmp_path):
 
 def test_target_prior_picks_the_held_objects_goal_target():
     """policy.target_prior: an untrained π_hi already names the held object's goal
-    target in a transfer's target slot; an object the goal leaves out gets no bias."""
+    target in a transfer's target slot, and at act time it does so even when the trunk
+    outbids the bias; an object the goal leaves out gets no bias."""
     r = Recipe(objects=2)
     r.policy.target_prior = True
     policy = build_policy(r)
@@ -98,6 +99,17 @@ def test_target_prior_picks_the_held_objects_goal_target():
         td = TensorDict({keys.OBSERVATION: o[None], keys.GOAL: g.flatten()[None]}, [1])
         heads = policy.task_policy.heads(policy.task_policy.logits(td), torch.tensor([transfer]))
         assert int(heads[2].argmax(-1)) == want
+        # a trunk that outbids the bias (as at targets moved outside training): the act-time rule still decides
+        last = policy.task_policy.trunk[-1]
+        with torch.no_grad():
+            push = torch.zeros_like(last.bias)
+            push[3 + transfer * (2 + geo.N_TARGETS) + 2] = 100.0  # transfer's target slot: targ0
+            push[transfer] = 100.0  # and the type head: transfer
+            last.bias.add_(push)
+            assert int(policy.task_policy.heads(policy.task_policy.logits(td), torch.tensor([transfer]))[2].argmax(-1)) == 0
+            task, params = policy.task_policy.choose(td, policy.task_policy.logits(td))
+            assert int(task[0]) == transfer and int(params[0, 1]) == want
+            last.bias.sub_(push)
     prior = features.target_prior(obs[None], torch.zeros(1, 2 * (geo.N_TARGETS + 2)), 2)
     assert prior.abs().sum() == 0  # nothing held the goal names: no bias
     assert prior.shape[-1] == 3 * (1 + 2 + geo.N_TARGETS)

@@ -190,8 +190,8 @@ class ExplorationNode:
                     break
                 resting = world.obj_pos.copy()  # the next push counts from where things lie now
             logits = task_policy.logits(td)
-            heads = task_policy.heads(logits)
-            proposal = features.action_name(int(heads[0].argmax()), [int(h.argmax()) for h in heads[1:]])
+            task, params = task_policy.choose(td, logits)
+            proposal = features.action_name(int(task), [int(p) for p in params])
             done = current is None or dom.postconditions_hold(world, current)
             watch_stall = cfg.stall_steps > 0
             if watch_stall:

@@ -24,15 +24,20 @@ class TaskPolicy(TensorDictModuleBase):
 
     def __init__(self, obs_dim: int, goal_dim: int, n_types: int, slot_sizes: tuple[int, ...],
                  slot_used: torch.Tensor, hidden: tuple[int, ...] = (96, 96), lidar_dim: int = 0,
-                 goal_features=None, goal_features_dim: int = 0, input_scales=None, logit_prior=None):
+                 goal_features=None, goal_features_dim: int = 0, input_scales=None, logit_prior=None,
+                 slot_rule=None):
         """``goal_features(observation, goal)``: optional domain features appended
         unscaled (e.g. each object's displacement to its target). ``input_scales``:
         one per-entry scale per input key (see :class:`InputScale`).
         ``logit_prior(observation, goal)``: optional fixed bias on the trunk's output
-        (e.g. toward the held object's goal target); the trunk learns the residual."""
+        (e.g. toward the held object's goal target); the trunk learns the residual.
+        ``slot_rule(observation, goal, task, params) -> params``: optional rule that
+        settles slots at act time whatever the logits say (a prior is only a bias: at
+        targets moved outside training the trunk's logits outgrew it)."""
         super().__init__()
         self.goal_features = goal_features
         self.logit_prior = logit_prior
+        self.slot_rule = slot_rule
         self.in_keys = [keys.OBSERVATION, keys.GOAL] + ([keys.LIDAR] if lidar_dim else [])
         self.out_keys = [keys.TASK, keys.TASK_PARAMS, keys.TASK_LOGITS]
         self.n_types = n_types
@@ -61,13 +66,19 @@ class TaskPolicy(TensorDictModuleBase):
         slots = torch.gather(per_type, -2, idx).squeeze(-2)
         return [type_logits, *torch.split(slots, self.slot_sizes, dim=-1)]
 
-    def forward(self, td):
-        logits = self.logits(td)
+    def choose(self, td, logits: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The action π_hi takes: the most likely type and its slots, then ``slot_rule``.
+        Slots an action type does not use read -1 (the loss ignores them too)."""
         heads = self.heads(logits)
         task = heads[0].argmax(-1)
         params = torch.stack([h.argmax(-1) for h in heads[1:]], dim=-1)
-        # slots an action type does not use read -1 (the loss ignores them too)
-        params = torch.where(self.slot_used[task], params, torch.full_like(params, -1))
+        if self.slot_rule is not None:
+            params = self.slot_rule(td.get(keys.OBSERVATION), td.get(keys.GOAL), task, params)
+        return task, torch.where(self.slot_used[task], params, torch.full_like(params, -1))
+
+    def forward(self, td):
+        logits = self.logits(td)
+        task, params = self.choose(td, logits)
         td.set(keys.TASK, task)
         td.set(keys.TASK_PARAMS, params)
         td.set(keys.TASK_LOGITS, logits)
