@@ -79,8 +79,9 @@ class PolicyConfig:
     # checkpoint before this key) or "relative" (the heading and the gripper flag: no
     # position, so targets moved at test time look like those of training).
     motion_inputs: str = "all"
-    # π_hi's target slot starts from the held object's goal target (a fixed logit
-    # bias, features.target_prior); false: learned from the goal vector alone. The
+    # A held object the goal names goes to its goal target: π_hi acts so at any logits
+    # (features.held_target_rule) and its logits get a fixed bias there
+    # (features.target_prior); false: the target slot is learned alone. The
     # exploration node then all but never samples another target for a held object
     # the goal names (e^-10 at temperature 1): that slot gets no task feedback.
     target_prior: bool = False
