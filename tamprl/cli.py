@@ -46,9 +46,11 @@ def _plan_main(argv: list[str]) -> int:
             raise ValueError(
                 f"--qp-solver {args.qp_solver!r} is not installed; available: {', '.join(qpsolvers.available_solvers)}"
             )
-        if args.clearance is not None and not 0.0 <= args.clearance < 0.3:
-            raise ValueError(f"--clearance {args.clearance}: must be in [0, 0.3) (0.3 already blocks placing "
-                             "beside a filled neighbour target)")
+        from tamprl.domains.pickplace2d.geometry import MAX_CLEARANCE
+
+        if args.clearance is not None and not 0.0 <= args.clearance < MAX_CLEARANCE:
+            raise ValueError(f"--clearance {args.clearance}: must be in [0, {MAX_CLEARANCE}) (at {MAX_CLEARANCE} a "
+                             "place beside a filled neighbour target no longer refines)")
         options = {} if args.clearance is None else {"clearance": args.clearance}
         solver = make_solver(args.domain, args.planner, args.qp_solver, **options)
     except (ValueError, UnknownDomain, UnknownPlannerError) as exc:

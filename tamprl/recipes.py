@@ -309,9 +309,11 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: runtime.task_nodes and runtime.motion_nodes must be at least 1")
     if recipe.runtime.kind != "rounds" and recipe.policy.kind != "hierarchical":
         raise RecipeError(f"{path}: runtime.kind {recipe.runtime.kind!r} trains the hierarchical policy only")
-    if not 0.0 <= recipe.planner.clearance < 0.3:
-        raise RecipeError(f"{path}: planner.clearance must be in [0, 0.3) (0.3 already blocks placing beside "
-                          f"a filled neighbour target), got {recipe.planner.clearance}")
+    from tamprl.domains.pickplace2d.geometry import MAX_CLEARANCE
+
+    if not 0.0 <= recipe.planner.clearance < MAX_CLEARANCE:
+        raise RecipeError(f"{path}: planner.clearance must be in [0, {MAX_CLEARANCE}) (at {MAX_CLEARANCE} a place "
+                          f"beside a filled neighbour target no longer refines), got {recipe.planner.clearance}")
     if not 0.0 <= recipe.train.ema_decay < 1.0:
         raise RecipeError(f"{path}: train.ema_decay must be in [0, 1), got {recipe.train.ema_decay}")
     if recipe.collect.workers < 1:

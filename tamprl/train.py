@@ -63,7 +63,7 @@ def build_policy(recipe: Recipe):
     motion = MotionPolicy(
         obs_dim(n), geo.LIDAR_BEAMS, features.attention_dim(k), 4, len(features.SCHEMA_NAMES),
         tuple(recipe.policy.motion_hidden), input_scales=sc and [sc["observation"], sc["lidar"]],
-        observation_entries=features.relative_entries(n) if recipe.policy.motion_inputs == "relative" else None,
+        observation_entries=features.RELATIVE_ENTRIES if recipe.policy.motion_inputs == "relative" else None,
     )
     return HierarchicalPolicy(task, attention, motion)
 

@@ -41,7 +41,8 @@ def make_expert(domain: str, n_objects: int, action_noise: float, seed: int, run
 
     small_net_cpu_mode()
     log = RunLog(run_dir) if run_dir is not None else None
-    return ExpertPolicy(make_solver(domain, **(domain_options or {})), n_objects, action_noise=action_noise, seed=seed, run_log=log, node=node)
+    solver = make_solver(domain, **(domain_options or {}))
+    return ExpertPolicy(solver, n_objects, action_noise=action_noise, seed=seed, run_log=log, node=node)
 
 
 @dataclass

@@ -183,12 +183,11 @@ def task_features_dim(n_objects: int) -> int:
     return 3 * n_objects + geo.N_TARGETS
 
 
-def relative_entries(n_objects: int) -> list[int]:
-    """Observation entries π_lo keeps with ``policy.motion_inputs: relative``: the
-    heading's cos/sin and the gripper flag. The attention carries the rest in the robot
-    frame; the controls are world-frame velocities, so the heading turns one into the
-    other (and any heading is seen in training: it is not a position)."""
-    return [2, 3, 4]
+# Observation entries π_lo keeps with ``policy.motion_inputs: relative``: the heading's
+# cos/sin and the gripper flag. The attention carries the rest in the robot frame; the
+# controls are world-frame velocities, so the heading turns one into the other (and any
+# heading is seen in training: it is not a position).
+RELATIVE_ENTRIES = (2, 3, 4)
 
 
 def input_scales(n_objects: int) -> dict[str, torch.Tensor]:

@@ -38,6 +38,9 @@ TARGET_LAYOUTS = {
 # In a layout that overlaps the objects' start region, no object starts this close to a
 # target (two objects on each other's targets would block each other for good).
 TARGET_START_CLEARANCE = 1.0
+# Upper bound (exclusive) on the planner's obstacle clearance (planner.clearance): at 0.3
+# a place beside a filled neighbour target no longer refines (23 of 100 5-object problems).
+MAX_CLEARANCE = 0.3
 
 # Walls: the free space is x in [WALL_X0, WALL_X1], y in [WALL_Y0, WALL_Y1].
 WALL_X0, WALL_X1 = -10.5, 10.5

@@ -175,8 +175,8 @@ def _heading_fixed(world: World, args):
 
 def clearance_predicates(safety: float = SAFETY) -> tuple[Predicate, Predicate, Predicate]:
     """robot-clear, gripper-clear and retreat-clear keeping ``safety`` beyond touching."""
-    if not 0.0 <= safety < 0.3:  # 0.3 already blocks placing beside a filled neighbour target
-        raise ValueError(f"obstacle clearance must be in [0, 0.3), got {safety}")
+    if not 0.0 <= safety < geo.MAX_CLEARANCE:
+        raise ValueError(f"obstacle clearance must be in [0, {geo.MAX_CLEARANCE}), got {safety}")
 
     return (
         Predicate("robot-clear", ("obj",), "ineq", partial(_robot_clear, safety=safety)),
