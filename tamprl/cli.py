@@ -189,14 +189,12 @@ def _eval_main(argv: list[str]) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"tamprl eval: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    from tamprl.domains.pickplace2d.world import parse_goal_sizes
+
     try:
-        sizes = tuple(int(k) for k in args.goal_sizes.split(",") if k.strip())
-    except ValueError:
-        print(f"tamprl eval: --goal-sizes: not a list of integers: {args.goal_sizes!r}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if any(not 1 <= k <= recipe.objects for k in sizes):
-        print(f"tamprl eval: --goal-sizes {args.goal_sizes}: {args.checkpoint} has {recipe.objects} objects",
-              file=sys.stderr)
+        sizes = parse_goal_sizes(args.goal_sizes, recipe.objects)
+    except ValueError as exc:
+        print(f"tamprl eval: --goal-sizes {exc} ({args.checkpoint})", file=sys.stderr)
         return EXIT_BAD_INPUT
     from tamprl.domains.pickplace2d.geometry import TARGET_LAYOUTS
 

@@ -65,3 +65,18 @@ def test_failures_tool_says_whose_fault_a_stuck_transfer_is():
     # 19 carries can1 to targ7, which is not can1's target: π_hi's target slot is wrong
     assert "carried an object to a wrong target" in by_seed[2000019]["flags"]
     assert not any("carried an object to a wrong target" in by_seed[s]["flags"] for s in (2000022, 2000024, 2000025))
+
+
+def test_failures_tool_takes_held_out_goal_sizes():
+    # The shipped full-goal 5-object policy, given goals that name 2 of the objects
+    # (seeds 2000000-2000001, inspected): both fail, each goal naming 2 objects.
+    tool = [sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d-5obj-tampfeedback.pt"]
+    out = subprocess.run([*tool, "--episodes", "2", "--seed", "2000000", "--goal-sizes", "2", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["goal_sizes"] == [2] and res["success_rate"] == 0.0
+    assert [f["goal_objects"] for f in res["failed"]] == [2, 2]
+    assert "goal sizes 2" in out.stdout
+    out = subprocess.run([*tool, "--episodes", "1", "--goal-sizes", "6"], capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0 and "--goal-sizes 6: sizes must lie in 1..5" in out.stderr

@@ -355,6 +355,11 @@ def test_eval_rejects_what_is_not_a_checkpoint(tmp_path):
     for path in (junk, tmp_path / "missing.pt"):
         out = subprocess.run([sys.executable, "-m", "tamprl.cli", "eval", str(path)], capture_output=True, text=True)
         assert out.returncode == 2 and str(path.name) in out.stderr and "Traceback" not in out.stderr
+    ck = "assets/checkpoints/pickplace2d-1obj.pt"
+    for sizes, why in (("2", "--goal-sizes 2: sizes must lie in 1..1"), ("a,b", "not a list of integers: 'a,b'")):
+        out = subprocess.run([sys.executable, "-m", "tamprl.cli", "eval", ck, "--goal-sizes", sizes],
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 2 and why in out.stderr and ck in out.stderr and "Traceback" not in out.stderr
 
 
 def test_train_cli_overrides_and_bad_recipe(tmp_path):
@@ -403,6 +408,16 @@ def test_shipped_final_5_object_checkpoint_evaluates():
     assert recipe.planner.clearance == 0.2
     res = evaluate(policy, 5, 6, seed=2_000_005)
     assert abs(res.success_rate - 5 / 6) < 1e-9 and res.distance_reduced > 75
+
+
+def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
+    """The policy trained on goals naming 1, 2 or 4 of 4 objects (62.0% on 200 goals
+    naming 3, README). Seeded: held-out size-3 problems 2000010-2000015 all succeed;
+    the 3-object goals reach the policy as goal vectors with one object all zero."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-4obj-goals124.pt")
+    assert recipe.objects == 4 and recipe.env.goal_sizes == [1, 2, 4]
+    res = evaluate(policy, 4, 6, seed=2_000_010, goal_sizes=(3,))
+    assert res.success_rate == 1.0 and res.distance_reduced > 75
 
 
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):

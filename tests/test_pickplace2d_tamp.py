@@ -173,6 +173,16 @@ def test_goals_that_name_only_some_objects_plan_and_execute():
         sample_problem(2, 0, goal_sizes=(3,))
 
 
+def test_goal_sizes_from_a_command_line():
+    from tamprl.domains.pickplace2d.world import parse_goal_sizes
+
+    assert parse_goal_sizes("3", 4) == (3,) and parse_goal_sizes("1, 2", 4) == (1, 2) and parse_goal_sizes("", 4) == ()
+    with pytest.raises(ValueError, match="not a list of integers: 'x'"):
+        parse_goal_sizes("x", 4)
+    with pytest.raises(ValueError, match=r"5: sizes must lie in 1\.\.4"):
+        parse_goal_sizes("5", 4)
+
+
 def test_moved_targets_plan_execute_and_reach_the_policy_inputs():
     """The moved-targets test (paper 4.1): the same scene with targets at the edges."""
     import torch

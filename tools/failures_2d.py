@@ -5,7 +5,7 @@ transfer is split by whose fault it is: π_hi not switching to place at the targ
 or π_lo stopping short of it.
 
     python tools/failures_2d.py assets/checkpoints/pickplace2d-2obj.pt [--episodes 300] \
-        [--seed 2000000] [--json] [--show 5] [--targets edges]
+        [--seed 2000000] [--json] [--show 5] [--targets edges] [--goal-sizes 3]
 
 It rolls the bare policy (no planner, no monitor), like ``tamprl eval`` on the same
 seeds, so its success rate matches ``tamprl eval CKPT --episodes N --seed S``.
@@ -35,6 +35,8 @@ def main() -> None:
 
     ap.add_argument("--targets", default="row", choices=TARGET_LAYOUTS,
                     help="target layout, as for tamprl eval (edges: the moved-targets test)")
+    ap.add_argument("--goal-sizes", default="", metavar="K[,K...]",
+                    help="goals naming only K of the objects, as for tamprl eval (the held-out goal-size test)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
@@ -43,8 +45,14 @@ def main() -> None:
     from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.train import evaluate, load_policy
 
+    from tamprl.domains.pickplace2d.world import parse_goal_sizes
+
     small_net_cpu_mode()
     policy, recipe = load_policy(args.checkpoint)
+    try:
+        sizes = parse_goal_sizes(args.goal_sizes, recipe.objects)
+    except ValueError as exc:
+        raise SystemExit(f"failures_2d: --goal-sizes {exc} ({args.checkpoint})") from None
     if recipe.policy.kind != "hierarchical":
         raise SystemExit(f"{args.checkpoint}: policy.kind is {recipe.policy.kind!r}; the categories read π_hi's "
                          "abstract actions, so only hierarchical checkpoints can be analysed")
@@ -55,11 +63,12 @@ def main() -> None:
 
     with torch.no_grad():
         res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, on_failure=on_failure,
-                       targets=args.targets)
+                       targets=args.targets, goal_sizes=sizes)
     cats = Counter(f["category"] for f in failed)
     flags = Counter(x for f in failed for x in f["flags"])
     n = args.episodes
     print(f"# {args.checkpoint}: {recipe.objects} object(s), targets {args.targets}, "
+          f"goal sizes {args.goal_sizes or 'all'}, "
           f"seeds {args.seed}..{args.seed + n - 1}, "
           f"success {100 * res.success_rate:.1f}% ({len(failed)} failed), distance reduced {res.distance_reduced:.1f}%")
     print(f"{'failure':<46}{'episodes':>9}{'% of all':>10}{'% of failed':>13}")
@@ -78,6 +87,7 @@ def main() -> None:
               f"placed {f['placed_at_end']}/{f['goal_objects']}; last actions: {runs}")
     if args.json:
         print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "targets": args.targets,
+                          "goal_sizes": list(sizes) or None,
                           "success_rate": res.success_rate,
                           "distance_reduced": res.distance_reduced, "mean_length": res.mean_length,
                           "categories": dict(cats), "transfer_details": dict(details), "flags": dict(flags),
