@@ -420,6 +420,15 @@ def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
     assert res.success_rate == 1.0 and res.distance_reduced > 75
 
 
+def test_shipped_moved_targets_checkpoint_reaches_the_edges():
+    """The policy trained with targets on the centre ring (94.5% on 200 with targets at
+    the edges, README). Seeded: edge problems 2000000-2000005 all succeed."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-centre.pt")
+    assert recipe.env.targets == "centre" and recipe.policy.motion_inputs == "relative" and recipe.policy.target_prior
+    res = evaluate(policy, 2, 6, seed=2_000_000, targets="edges")
+    assert res.success_rate == 1.0 and res.distance_reduced > 90
+
+
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     """SIGKILL in the middle of round 2; the same command continues from round 1's
     checkpoint and buffers."""
