@@ -194,7 +194,7 @@ def _eval_main(argv: list[str]) -> int:
     try:
         sizes = parse_goal_sizes(args.goal_sizes, recipe.objects)
     except ValueError as exc:
-        print(f"tamprl eval: --goal-sizes {exc} ({args.checkpoint})", file=sys.stderr)
+        print(f"tamprl eval: --goal-sizes {exc} ({args.checkpoint} has {recipe.objects} objects)", file=sys.stderr)
         return EXIT_BAD_INPUT
     from tamprl.domains.pickplace2d.geometry import TARGET_LAYOUTS
 

@@ -42,17 +42,16 @@ def main() -> None:
     import torch
 
     from tamprl.domains.pickplace2d.failures import CATEGORIES, FLAGS, TRANSFER_DETAILS, classify
+    from tamprl.domains.pickplace2d.world import parse_goal_sizes
     from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.train import evaluate, load_policy
-
-    from tamprl.domains.pickplace2d.world import parse_goal_sizes
 
     small_net_cpu_mode()
     policy, recipe = load_policy(args.checkpoint)
     try:
         sizes = parse_goal_sizes(args.goal_sizes, recipe.objects)
     except ValueError as exc:
-        raise SystemExit(f"failures_2d: --goal-sizes {exc} ({args.checkpoint})") from None
+        raise SystemExit(f"failures_2d: --goal-sizes {exc} ({args.checkpoint} has {recipe.objects} objects)") from None
     if recipe.policy.kind != "hierarchical":
         raise SystemExit(f"{args.checkpoint}: policy.kind is {recipe.policy.kind!r}; the categories read π_hi's "
                          "abstract actions, so only hierarchical checkpoints can be analysed")
@@ -68,7 +67,7 @@ def main() -> None:
     flags = Counter(x for f in failed for x in f["flags"])
     n = args.episodes
     print(f"# {args.checkpoint}: {recipe.objects} object(s), targets {args.targets}, "
-          f"goal sizes {args.goal_sizes or 'all'}, "
+          f"goal sizes {','.join(map(str, sizes)) or 'all'}, "
           f"seeds {args.seed}..{args.seed + n - 1}, "
           f"success {100 * res.success_rate:.1f}% ({len(failed)} failed), distance reduced {res.distance_reduced:.1f}%")
     print(f"{'failure':<46}{'episodes':>9}{'% of all':>10}{'% of failed':>13}")

@@ -134,13 +134,13 @@ def goal_satisfied(obj_pos: np.ndarray, goal: dict[str, str], targets: np.ndarra
 
 def parse_goal_sizes(text: str, n_objects: int) -> tuple[int, ...]:
     """``"3"`` or ``"1,2"`` from a command line; ``""`` is every object. The error
-    names the value and the object count, for the command to prefix its flag."""
+    names the value and the bound; the command prefixes its flag and its file."""
     try:
         sizes = tuple(int(k) for k in text.split(",") if k.strip())
     except ValueError:
         raise ValueError(f"not a list of integers: {text!r}") from None
     if any(not 1 <= k <= n_objects for k in sizes):
-        raise ValueError(f"{text}: sizes must lie in 1..{n_objects}, the checkpoint's object count")
+        raise ValueError(f"{text}: sizes must lie in 1..{n_objects}")
     return sizes
 
 
