@@ -12,3 +12,4 @@ exploration:
   push_backup: 3  # ... and asks for a plan from 3 steps before the contact
   push_recovery: true  # ... and one from the contact itself: the way out
   stall_steps: 20  # π_lo standing still 20 steps with its action unfinished: a plan from there
+  episodes_per_plan: 0.5  # as the tamp recipe: a 5-object monitored rollout costs about what a plan does

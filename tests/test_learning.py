@@ -410,6 +410,18 @@ def test_shipped_final_5_object_checkpoint_evaluates():
     assert abs(res.success_rate - 5 / 6) < 1e-9 and res.distance_reduced > 75
 
 
+def test_shipped_5_object_no_feedback_checkpoint_evaluates():
+    """The no-feedback arm of the 5-object ablation (62.0% on 200 held out, README): the
+    same recipe as the shipped tamp policy with both feedback loops off. Seeded: problems
+    2000000-2000005 give 3 successes; 2000001 and 2000002 are transfers that reach the
+    target with π_hi never switching to place, the failure task feedback exists for."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-nofeedback.pt")
+    assert recipe.objects == 5 and not recipe.feedback.motion and not recipe.feedback.task
+    assert recipe.policy.obstacles == 2 and recipe.planner.clearance == 0.2
+    res = evaluate(policy, 5, 6, seed=2_000_000)
+    assert abs(res.success_rate - 0.5) < 1e-9 and res.distance_reduced > 50
+
+
 def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
     """The policy trained on goals naming 1, 2 or 4 of 4 objects (62.0% on 200 goals
     naming 3, README). Seeded: held-out size-3 problems 2000010-2000015 all succeed;
