@@ -422,6 +422,17 @@ def test_shipped_5_object_no_feedback_checkpoint_evaluates():
     assert abs(res.success_rate - 0.5) < 1e-9 and res.distance_reduced > 50
 
 
+def test_shipped_5_object_task_feedback_checkpoint_evaluates():
+    """The task-feedback arm of the 5-object ablation (86.5% on 200 held out, README):
+    the exploration node on, motion feedback off. Seeded: problems 2000004-2000009 give
+    5 successes; 2000009 is a transfer that stops 0.51 short of its target."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-task.pt")
+    assert recipe.objects == 5 and recipe.feedback.task and not recipe.feedback.motion
+    assert recipe.exploration.push_recovery and recipe.exploration.episodes_per_plan == 0.5
+    res = evaluate(policy, 5, 6, seed=2_000_004)
+    assert abs(res.success_rate - 5 / 6) < 1e-9 and res.distance_reduced > 80
+
+
 def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
     """The policy trained on goals naming 1, 2 or 4 of 4 objects (62.0% on 200 goals
     naming 3, README). Seeded: held-out size-3 problems 2000010-2000015 all succeed;
