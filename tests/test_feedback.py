@@ -71,3 +71,54 @@ def test_warm_init_ends_on_the_goal_and_sco_keeps_a_feasible_rollout(warm):
         assert res.success and res.iterations <= 2, (step.action, res.iterations)
         assert np.abs(res.traj - init).max() < 0.05, step.action
         world = solver.domain.apply(world, step.action, res.traj)
+
+
+@pytest.mark.parametrize("recipe_file, overrides", [
+    ("recipes/pickplace2d-5obj-nofeedback.yaml", []),  # per-entry scales, 2 obstacle slots
+    ("recipes/pickplace2d-2obj-tamp-centre.yaml", []),  # relative inputs: no position, no LIDAR
+    ("recipes/pickplace2d-1obj.yaml", ["policy.obstacles=3", "policy.input_scale=uniform"]),  # padded slots
+])
+def test_numpy_motion_step_matches_the_torch_modules(recipe_file, overrides):
+    """The warm start's NumPy π_lo gives the torch policy's controls on random states of
+    every schema (the slots padded when there are fewer objects than obstacle slots)."""
+    import torch
+    from tensordict import TensorDict
+
+    from tamprl.data import keys
+    from tamprl.domains.pickplace2d import features
+    from tamprl.domains.pickplace2d.env import PickPlace2DEnv, encode_goal
+    from tamprl.domains.pickplace2d.motion_numpy import NumpyMotionStep
+    from tamprl.domains.pickplace2d.symbolic import target_names
+    from tamprl.recipes import load_recipe
+    from tamprl.train import build_policy
+
+    recipe = load_recipe(recipe_file, overrides)
+    n = recipe.objects
+    torch.manual_seed(0)
+    policy = build_policy(recipe).eval()
+    fast = NumpyMotionStep(policy, n)
+    assert fast.obstacles == recipe.policy.obstacles
+    env = PickPlace2DEnv(n)
+    rng = np.random.default_rng(0)
+    tried = set()
+    for trial in range(30):
+        problem = sample_problem(n, 3_100_000 + trial)
+        env.reset_problem(problem)
+        env.sim.step(np.append(rng.uniform(-1, 1, 3) * 0.5, -1.0))  # some heading, some offset
+        obs, lidar = env.observation_vector(), env.sim.lidar().astype(np.float32)
+        obj = f"can{rng.integers(n)}"
+        action = [f"(moveto-and-grasp {obj})", f"(transfer {obj} targ{rng.integers(8)})",
+                  f"(place-and-retreat {obj} targ{rng.integers(8)})"][trial % 3]
+        task, params = features.label(action)
+        targ = action.split()[-1].rstrip(")") if trial % 3 else target_names()[0]
+        goal = encode_goal({obj: targ}, n, problem.world.targets)
+        td = TensorDict({keys.OBSERVATION: torch.from_numpy(obs), keys.LIDAR: torch.from_numpy(lidar),
+                         keys.TASK: torch.tensor(task), keys.TASK_PARAMS: torch.tensor(params),
+                         keys.GOAL: torch.from_numpy(goal)}, batch_size=[])
+        with torch.no_grad():
+            want = policy.motion_policy(policy.attention(td))[keys.ACTION].numpy()
+        fast.start(task, params, goal)
+        got = fast.controls(obs, lidar)
+        assert np.allclose(got, want, atol=1e-5), (action, got, want)
+        tried.add(task)
+    assert tried == {0, 1, 2}

@@ -4,7 +4,8 @@ For N sampled problems, each action of the cold TAMP solution is refined twice f
 same start state: from the domain's straight-line initialization (cold), and from a
 rollout of the checkpoint's π_lo in MuJoCo, resampled to the horizon, with the
 rollout-deviation cost (warm). Refinement time is SCO's; the rollout's own time is
-reported beside it. The table gives per-action medians by schema and the median over
+reported beside it, with the same rollout through the torch modules (the reference of
+the NumPy π_lo the rollout runs, :mod:`tamprl.domains.pickplace2d.motion_numpy`). The table gives per-action medians by schema and the median over
 problems of a problem's whole refinement (the sum over its actions); ``speedup`` in
 the JSON is the latter, ``speedup_per_action`` the former. The paper reports 2x
 (RoboSuite) and 2.6x (RoboDesk).
@@ -55,6 +56,7 @@ def main() -> None:
         raise SystemExit(f"{args.checkpoint}: trained for {recipe.objects} objects; π_lo's inputs fix that count")
     solver = make_solver(recipe.domain, **recipe.domain_options())
     warm = PolicyWarmStart(policy, n)
+    warm_torch = PolicyWarmStart(policy, n, numpy=False)
     rows = []
     for seed in tqdm(range(args.seed, args.seed + args.problems), desc="problems", disable=args.json):
         problem = sample_problem(n, seed)
@@ -69,6 +71,9 @@ def main() -> None:
             t = time.perf_counter()
             path = warm(world, step.action)
             row["rollout_s"] = time.perf_counter() - t
+            t = time.perf_counter()
+            warm_torch(world, step.action)
+            row["rollout_torch_s"] = time.perf_counter() - t
             s = TAMPStats()
             t = time.perf_counter()
             hot, _ = solver.refine(world, step.action, np.random.default_rng(seed), s, reference=path, init=path)
@@ -86,28 +91,32 @@ def main() -> None:
             "solved_without": float(np.mean([r["cold_ok"] for r in rs])),
             "solved_with": float(np.mean([r["warm_ok"] for r in rs])),
             "median_rollout_ms": 1000 * med("rollout_s"),
+            "median_rollout_torch_ms": 1000 * med("rollout_torch_s"),
         }
 
     per_problem = {}
     for r in rows:
-        p = per_problem.setdefault(r["problem"], {"cold_s": 0.0, "warm_s": 0.0, "rollout_s": 0.0})
+        p = per_problem.setdefault(r["problem"], {"cold_s": 0.0, "warm_s": 0.0, "rollout_s": 0.0,
+                                                   "rollout_torch_s": 0.0})
         for k in p:
             p[k] += r[k]
     problems = list(per_problem.values())
 
     print(f"# motion feedback, {n} objects, {args.problems} problems (seeds {args.seed}..), checkpoint {args.checkpoint}")
     print(f"{'schema':<18}{'actions':>8}{'cold ms':>9}{'warm ms':>9}{'speedup':>9}{'it cold':>9}{'it warm':>9}"
-          f"{'ok cold':>9}{'ok warm':>9}{'rollout ms':>12}")
+          f"{'ok cold':>9}{'ok warm':>9}{'rollout ms':>12}{'torch ms':>10}{'numpy':>8}")
     groups = {s: [r for r in rows if r["schema"] == s] for s in dict.fromkeys(r["schema"] for r in rows)}
     groups["all"] = rows
     for name, rs in groups.items():
         m = summary(rs)
         print(f"{name:<18}{m['actions']:>8}{m['median_cold_ms']:>9.1f}{m['median_warm_ms']:>9.1f}{m['speedup']:>8.2f}x"
               f"{m['iterations_without']:>9.1f}{m['iterations_with']:>9.1f}{m['solved_without']:>9.2f}"
-              f"{m['solved_with']:>9.2f}{m['median_rollout_ms']:>12.1f}")
+              f"{m['solved_with']:>9.2f}{m['median_rollout_ms']:>12.1f}{m['median_rollout_torch_ms']:>10.1f}"
+              f"{m['median_rollout_torch_ms'] / max(m['median_rollout_ms'], 1e-9):>7.2f}x")
     pmed = lambda k: statistics.median(p[k] for p in problems)  # noqa: E731
     print(f"{'per problem':<18}{len(problems):>8}{1000 * pmed('cold_s'):>9.1f}{1000 * pmed('warm_s'):>9.1f}"
-          f"{pmed('cold_s') / max(pmed('warm_s'), 1e-12):>8.2f}x{'':>36}{1000 * pmed('rollout_s'):>12.1f}")
+          f"{pmed('cold_s') / max(pmed('warm_s'), 1e-12):>8.2f}x{'':>36}{1000 * pmed('rollout_s'):>12.1f}"
+          f"{1000 * pmed('rollout_torch_s'):>10.1f}{pmed('rollout_torch_s') / max(pmed('rollout_s'), 1e-12):>7.2f}x")
     if args.json:
         out = summary(rows)
         out["speedup_per_action"] = out.pop("speedup")
@@ -116,6 +125,7 @@ def main() -> None:
         out["median_problem_cold_ms"] = 1000 * pmed("cold_s")
         out["median_problem_warm_ms"] = 1000 * pmed("warm_s")
         out["median_problem_rollout_ms"] = 1000 * pmed("rollout_s")
+        out["median_problem_rollout_torch_ms"] = 1000 * pmed("rollout_torch_s")
         print(json.dumps(out))
 
 

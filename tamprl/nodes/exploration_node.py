@@ -134,10 +134,12 @@ class ExplorationNode:
     def explore(self, policy, problem) -> dict:
         """One monitored rollout of ``policy`` on ``problem``: what it added."""
         from tamprl.domains.pickplace2d import features
+        from tamprl.domains.pickplace2d.motion_numpy import NumpyMotionStep
         from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, travel
 
         env, dom, cfg = self.env, self.domain, self.cfg
         task_policy = policy.task_policy
+        motion = NumpyMotionStep(policy, env.n_objects)  # π_lo one state at a time: NumPy (see its module)
         td = env.reset_problem(problem)
         negatives: list[TensorDict] = []
         requests: list[tuple[str, World]] = []
@@ -236,7 +238,9 @@ class ExplorationNode:
             task, params = features.label(current)
             td.set(keys.TASK, torch.tensor(task))
             td.set(keys.TASK_PARAMS, torch.tensor(params))
-            td = policy.motion_policy(policy.attention(td))  # π_lo through the attention module, for ``current``
+            motion.start(task, params, td[keys.GOAL].numpy())  # π_lo through the attention, for ``current``
+            action = motion.controls(td[keys.OBSERVATION].numpy(), td[keys.LIDAR].numpy())
+            td.set(keys.ACTION, torch.from_numpy(action.astype(np.float32)))
             td = env.step(td)["next"]
             if bool(td[keys.SUCCESS]):
                 success = True

@@ -18,16 +18,21 @@ from tamprl.domains.pickplace2d.domain import parse_action
 from tamprl.domains.pickplace2d.env import ACTION_SCALE, PickPlace2DEnv, encode_goal
 from tamprl.domains.pickplace2d.symbolic import target_names
 from tamprl.domains.pickplace2d.execute import postcondition_holds
+from tamprl.domains.pickplace2d.motion_numpy import NumpyMotionStep
 
 class PolicyWarmStart:
     """``warm(world, action)`` -> the robot path of a π_lo rollout for ``action`` from
     ``world`` ((K, 3), heading unwrapped from the world's), or None when it goes
     nowhere; the solver resamples it to the schema's horizon. ``policy`` is a
-    HierarchicalPolicy; only its attention module and π_lo run (the action is given)."""
+    HierarchicalPolicy; only its attention module and π_lo run (the action is given),
+    from a NumPy snapshot of their weights (:mod:`motion_numpy`: the torch modules cost
+    more in dispatch than in arithmetic, one state at a time): build a new one when the
+    weights change. ``numpy=False`` runs the torch modules themselves."""
 
-    def __init__(self, policy, n_objects: int, max_steps: int = 80):
+    def __init__(self, policy, n_objects: int, max_steps: int = 80, numpy: bool = True):
         self.attention = policy.attention
         self.motion = policy.motion_policy
+        self.step_numpy = NumpyMotionStep(policy, n_objects) if numpy else None
         self.n_objects = n_objects
         self.max_steps = max_steps
         self.env = PickPlace2DEnv(n_objects)  # its simulator and observation encoding
@@ -46,14 +51,21 @@ class PolicyWarmStart:
         # π_lo's attention reads target positions off a goal: one naming this action's target
         targ = args[1] if len(args) > 1 else target_names()[0]
         goal_t = torch.from_numpy(encode_goal({args[0]: targ}, self.n_objects, world.targets))
+        fast = self.step_numpy
+        if fast is not None:
+            fast.start(task, params, goal_t.numpy())
         poses = [np.asarray(world.robot, dtype=np.float64).copy()]
         for k in range(self.max_steps):
-            td = TensorDict({
-                keys.OBSERVATION: torch.from_numpy(self.env.observation_vector()),
-                keys.LIDAR: torch.from_numpy(sim.lidar().astype(np.float32)),
-                keys.TASK: task_t, keys.TASK_PARAMS: params_t, keys.GOAL: goal_t,
-            }, batch_size=[])
-            a = self.motion(self.attention(td))[keys.ACTION].numpy().astype(np.float64)
+            obs = self.env.observation_vector()
+            if fast is not None:
+                a = fast.controls(obs, None if fast.relative else sim.lidar())
+            else:
+                td = TensorDict({
+                    keys.OBSERVATION: torch.from_numpy(obs),
+                    keys.LIDAR: torch.from_numpy(sim.lidar().astype(np.float32)),
+                    keys.TASK: task_t, keys.TASK_PARAMS: params_t, keys.GOAL: goal_t,
+                }, batch_size=[])
+                a = self.motion(self.attention(td))[keys.ACTION].numpy().astype(np.float64)
             if name == "moveto-and-grasp" and a[3] > 0:
                 break  # arrived: the trajectory ends where the gripper closes
             sim.step(np.clip(a, -1.0, 1.0) * ACTION_SCALE)
