@@ -2,13 +2,16 @@
 the table beside the paper's numbers and draw success against wall-clock time.
 
     python tools/results_2d.py assets/checkpoints/pickplace2d-1obj.pt RUN_DIR/checkpoint.pt ... \
-        [--episodes 200] [--seed 2000000] [--out docs/results_2d] [--goal-sizes 3] [--targets edges]
+        [--episodes 200] [--seed 2000000] [--out docs/results_2d] [--goal-sizes 3] [--targets edges] [--reuse]
 
 Each argument is a checkpoint (a run's ``checkpoint.pt`` or a shipped one); its label is
 its recipe's condition (``no-feedback``, ``motion-feedback``, ``task-feedback``,
 ``tamp-feedback``, ``flat-IL``, ``PPO``) or ``LABEL=PATH``. Writes ``OUT.md`` (the
 table), ``OUT.json`` (every figure) and ``OUT.png`` (success vs time from each
 checkpoint's training history). Evaluation rolls the bare policy: no planner, no monitor.
+With ``--reuse`` the rows already in ``OUT.json`` are kept for the cells not evaluated
+now, where the settings match and the checkpoint file is unchanged (its SHA-256): one
+new checkpoint costs its own episodes, not the whole table's.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import hashlib  # noqa: E402
 import json  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -55,6 +59,8 @@ def main() -> None:
     ap.add_argument("--targets", default="row", help="target layout at test time: row (training) or edges")
     ap.add_argument("--goal-sizes", default="", metavar="K[,K...]",
                     help="evaluate on goals naming only K objects (generalization to held-out goal sizes)")
+    ap.add_argument("--reuse", action="store_true",
+                    help="keep OUT.json's rows for cells not evaluated now (same settings, unchanged checkpoint)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
@@ -64,13 +70,14 @@ def main() -> None:
     small_net_cpu_mode()
     from tamprl.train import evaluate, load_policy
 
+    sizes = tuple(int(k) for k in args.goal_sizes.split(",") if k.strip())
+    settings = {"seed": args.seed, "targets": args.targets, "goal_sizes": list(sizes)}
     rows = []
     for spec in args.checkpoints:
         label, _, path = spec.rpartition("=") if "=" in spec else ("", "", spec)
         policy, recipe = load_policy(path)
         label = label or condition(recipe)
         t = time.perf_counter()
-        sizes = tuple(int(k) for k in args.goal_sizes.split(",") if k.strip())
         ev = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=True, goal_sizes=sizes,
                       targets=args.targets)
         state = torch.load(path, weights_only=False)
@@ -79,11 +86,14 @@ def main() -> None:
             "label": label, "checkpoint": path, "objects": recipe.objects, **ev.to_dict(),
             "train_min": round(state.get("elapsed", 0.0) / 60.0, 1),
             "curve": [(h["wall_s"] / 60.0, h["success_rate"]) for h in history if "success_rate" in h],
-            "eval_s": round(time.perf_counter() - t, 1),
+            "eval_s": round(time.perf_counter() - t, 1), **settings, "sha256": _sha256(path),
         })
         print(f"{label:<16} {recipe.objects} obj  success {100 * ev.success_rate:5.1f}%  "
               f"distance reduced {ev.distance_reduced:5.1f}%  ({path})", flush=True)
 
+    out = Path(args.out)
+    if args.reuse:
+        rows = _reused(out.with_suffix(".json"), rows, {**settings, "episodes": args.episodes}) + rows
     counts = sorted({r["objects"] for r in rows})
     labels = sorted({r["label"] for r in rows} | {k for k in PAPER if any(n in PAPER[k] for n in counts)},
                     key=lambda x: ORDER.index(x) if x in ORDER else len(ORDER))
@@ -105,12 +115,43 @@ def main() -> None:
         lines.append(f"| {lab} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     print(table)
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".md").write_text(table + "\n")
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
+    tmp = out.with_suffix(".json.tmp")  # --reuse reads it back: never leave half a file
+    tmp.write_text(json.dumps(rows, indent=1))
+    os.replace(tmp, out.with_suffix(".json"))
     _plot(rows, counts, out.with_suffix(".png"))
     print(f"wrote {out.with_suffix('.md')}, {out.with_suffix('.json')}, {out.with_suffix('.png')}")
+
+
+def _sha256(path: str) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _reused(path: Path, fresh: list[dict], settings: dict) -> list[dict]:
+    """The rows of an earlier ``path`` to keep beside ``fresh``: cells not evaluated now,
+    evaluated with ``settings``, whose checkpoint is still the file it was."""
+    if not path.exists():
+        print(f"--reuse: no {path} yet; the table has only the checkpoints given")
+        return []
+    try:
+        old = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise SystemExit(f"--reuse: {path} is not JSON ({e}); delete it or run without --reuse") from None
+    taken = {(r["label"], r["objects"]) for r in fresh}
+    kept = []
+    for r in old:
+        where = f"{path}: {r.get('label')} at {r.get('objects')} objects ({r.get('checkpoint')})"
+        if (r.get("label"), r.get("objects")) in taken:
+            continue
+        differs = [k for k, v in settings.items() if r.get(k) != v]
+        if differs:
+            print(f"--reuse: dropped {where}: {', '.join(f'{k} {r.get(k)!r} not {settings[k]!r}' for k in differs)}")
+        elif not Path(r["checkpoint"]).exists() or _sha256(r["checkpoint"]) != r.get("sha256"):
+            print(f"--reuse: dropped {where}: the checkpoint file is missing or changed since")
+        else:
+            kept.append(r)
+    return kept
 
 
 def _plot(rows, counts, path: Path) -> None:

@@ -1,0 +1,36 @@
+"""tools/results_2d.py --reuse: a new checkpoint costs its own episodes, not the table's."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _table(out: Path, *checkpoints: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(ROOT / "tools/results_2d.py"), *checkpoints, "--episodes", "2", "--out", str(out),
+           "--reuse"]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True)
+
+
+def test_reuse_keeps_unchanged_cells_and_drops_changed_checkpoints(tmp_path):
+    mine = tmp_path / "nofeedback.pt"
+    shutil.copy(ROOT / "assets/checkpoints/pickplace2d-1obj-nofeedback.pt", mine)
+    out = tmp_path / "results"
+    _table(out, str(mine))
+    first = json.loads(out.with_suffix(".json").read_text())
+    assert [(r["label"], r["episodes"]) for r in first] == [("no-feedback", 2)]
+
+    _table(out, "assets/checkpoints/pickplace2d-1obj.pt")  # only the new one is evaluated
+    rows = json.loads(out.with_suffix(".json").read_text())
+    assert sorted(r["label"] for r in rows) == ["no-feedback", "tamp-feedback"]
+    assert next(r for r in rows if r["label"] == "no-feedback") == first[0]
+    assert "| no-feedback | " + f"{100 * first[0]['success_rate']:.1f}%" in out.with_suffix(".md").read_text()
+
+    with open(mine, "ab") as f:  # the file changed: its cell is stale
+        f.write(b"\0")
+    log = _table(out, "assets/checkpoints/pickplace2d-1obj.pt").stdout
+    assert "dropped" in log and "changed since" in log
+    assert [r["label"] for r in json.loads(out.with_suffix(".json").read_text())] == ["tamp-feedback"]
