@@ -47,8 +47,7 @@ class NumpyMotionStep:
             self.obs_scale = self.lidar_scale = np.float32(0.1)  # InputScale without scales
         self.nets = [[(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
                       for m in net if isinstance(m, nn.Linear)] for net in motion.nets]
-        own_inputs = len(self.entries) if self.relative else (
-            5 + 3 * n_objects + geo.LIDAR_BEAMS)
+        own_inputs = len(self.entries) if self.relative else 5 + 3 * n_objects + geo.LIDAR_BEAMS
         width = self.nets[0][0][0].shape[0] - own_inputs
         self.obstacles, rest = divmod(width - features.ATTENTION_DIM, 3)
         if rest or self.obstacles < 0:
@@ -61,7 +60,8 @@ class NumpyMotionStep:
         self.task = int(np.clip(task, 0, len(self.nets) - 1))
         self.grasp = task == features.SCHEMA_INDEX["moveto-and-grasp"]
         self.obj_i = int(np.clip(params[0], 0, n - 1))
-        self.targ = target_position(np.asarray(goal, dtype=np.float32), int(np.clip(params[1], 0, geo.N_TARGETS - 1)), n)
+        targ_i = int(np.clip(params[1], 0, geo.N_TARGETS - 1))
+        self.targ = target_position(np.asarray(goal, dtype=np.float32), targ_i, n)
 
     def attention(self, obs: np.ndarray) -> np.ndarray:
         """:func:`features.attention` with ``obstacles`` slots, for one observation."""
