@@ -74,6 +74,7 @@ class ExplorationNode:
         self.after = recipe.feedback.task_after
         self._policy = None
         self._version = -1
+        self.numpy_motion = True  # π_lo in NumPy (motion_numpy); False: the torch modules (tools/bench_exploration.py)
         self.stats = {"episodes": 0, "successes": 0, "negatives": 0, "requests": 0, "dropped": 0, "abandoned": 0,
                       PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0, COLLISION: 0,
                       RECOVERY: 0, STALLED: 0}
@@ -139,7 +140,7 @@ class ExplorationNode:
 
         env, dom, cfg = self.env, self.domain, self.cfg
         task_policy = policy.task_policy
-        motion = NumpyMotionStep(policy, env.n_objects)  # π_lo one state at a time: NumPy (see its module)
+        motion = NumpyMotionStep(policy, env.n_objects) if self.numpy_motion else None  # one state: see its module
         td = env.reset_problem(problem)
         negatives: list[TensorDict] = []
         requests: list[tuple[str, World]] = []
@@ -238,9 +239,12 @@ class ExplorationNode:
             task, params = features.label(current)
             td.set(keys.TASK, torch.tensor(task))
             td.set(keys.TASK_PARAMS, torch.tensor(params))
-            motion.start(task, params, td[keys.GOAL].numpy())  # π_lo through the attention, for ``current``
-            action = motion.controls(td[keys.OBSERVATION].numpy(), td[keys.LIDAR].numpy())
-            td.set(keys.ACTION, torch.from_numpy(action.astype(np.float32)))
+            if motion is not None:  # π_lo through the attention, for ``current``
+                motion.start(task, params, td[keys.GOAL].numpy())
+                action = motion.controls(td[keys.OBSERVATION].numpy(), td[keys.LIDAR].numpy())
+                td.set(keys.ACTION, torch.from_numpy(action.astype(np.float32)))
+            else:
+                td = policy.motion_policy(policy.attention(td))
             td = env.step(td)["next"]
             if bool(td[keys.SUCCESS]):
                 success = True

@@ -261,5 +261,10 @@ class PickPlace2DEnv(EnvBase):
         super().close(raise_if_closed=raise_if_closed)
 
     @property
+    def episode_steps(self) -> int:
+        """Control steps since the last reset."""
+        return self._steps
+
+    @property
     def object_names(self) -> list[str]:
         return object_names(self.n_objects)
