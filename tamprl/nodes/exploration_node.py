@@ -141,6 +141,7 @@ class ExplorationNode:
         env, dom, cfg = self.env, self.domain, self.cfg
         task_policy = policy.task_policy
         motion = NumpyMotionStep(policy, env.n_objects) if self.numpy_motion else None  # one state: see its module
+        started = None  # the action ``motion`` was last started for
         td = env.reset_problem(problem)
         negatives: list[TensorDict] = []
         requests: list[tuple[str, World]] = []
@@ -240,7 +241,9 @@ class ExplorationNode:
             td.set(keys.TASK, torch.tensor(task))
             td.set(keys.TASK_PARAMS, torch.tensor(params))
             if motion is not None:  # π_lo through the attention, for ``current``
-                motion.start(task, params, td[keys.GOAL].numpy())
+                if started != current:  # the action and the goal are fixed until ``current`` changes
+                    motion.start(task, params, td[keys.GOAL].numpy())
+                    started = current
                 action = motion.controls(td[keys.OBSERVATION].numpy(), td[keys.LIDAR].numpy())
                 td.set(keys.ACTION, torch.from_numpy(action.astype(np.float32)))
             else:

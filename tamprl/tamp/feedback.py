@@ -47,13 +47,14 @@ class PolicyWarmStart:
         sim = self.env.sim
         sim.reset(world.robot, world.obj_pos, gripper_closed=world.held is not None)
         task, params = features.label(action)
-        task_t, params_t = torch.tensor(task), torch.tensor(params)
         # π_lo's attention reads target positions off a goal: one naming this action's target
         targ = args[1] if len(args) > 1 else target_names()[0]
         goal_t = torch.from_numpy(encode_goal({args[0]: targ}, self.n_objects, world.targets))
         fast = self.step_numpy
         if fast is not None:
             fast.start(task, params, goal_t.numpy())
+        else:
+            task_t, params_t = torch.tensor(task), torch.tensor(params)
         poses = [np.asarray(world.robot, dtype=np.float64).copy()]
         for k in range(self.max_steps):
             obs = self.env.observation_vector()

@@ -17,6 +17,7 @@ from torch import nn
 
 from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.env import obs_dim
 
 _TOUCH = geo.GRIPPER_RADIUS + geo.OBJ_RADIUS
 
@@ -32,8 +33,9 @@ def target_position(goal: np.ndarray, targ_i: int, n_objects: int) -> np.ndarray
 
 class NumpyMotionStep:
     """``controls(observation, lidar)`` -> π_lo's action (4,) for the action fixed by
-    :meth:`start`, from a snapshot of the policy's weights taken at construction (the
-    motion node builds one per published weight version)."""
+    :meth:`start`, from a snapshot of the policy's weights taken at construction (a
+    warm start is built per published weight version, the exploration node builds one
+    per episode)."""
 
     def __init__(self, policy, n_objects: int):
         motion = policy.motion_policy
@@ -47,7 +49,7 @@ class NumpyMotionStep:
             self.obs_scale = self.lidar_scale = np.float32(0.1)  # InputScale without scales
         self.nets = [[(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
                       for m in net if isinstance(m, nn.Linear)] for net in motion.nets]
-        own_inputs = len(self.entries) if self.relative else 5 + 3 * n_objects + geo.LIDAR_BEAMS
+        own_inputs = len(self.entries) if self.relative else obs_dim(n_objects) + geo.LIDAR_BEAMS
         width = self.nets[0][0][0].shape[0] - own_inputs
         self.obstacles, rest = divmod(width - features.ATTENTION_DIM, 3)
         if rest or self.obstacles < 0:
