@@ -179,6 +179,9 @@ def _eval_main(argv: list[str]) -> int:
     parser.add_argument("--targets", default="row", metavar="LAYOUT",
                         help="target layout: row (the default training one), centre, or edges (the moved-targets "
                              "generalization test)")
+    parser.add_argument("--torch", action="store_true",
+                        help="run the policy through its torch modules, not the faster NumPy snapshot (the "
+                             "reference: the same episodes)")
     args = parser.parse_args(argv)
     from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.train import evaluate, load_policy
@@ -202,7 +205,7 @@ def _eval_main(argv: list[str]) -> int:
         print(f"tamprl eval: --targets {args.targets!r}: known layouts are {', '.join(TARGET_LAYOUTS)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, goal_sizes=sizes,
-                   targets=args.targets)
+                   targets=args.targets, numpy=not args.torch)
     out = {"checkpoint": args.checkpoint, "objects": recipe.objects, "policy": recipe.policy.kind,
            "goal_sizes": list(sizes) or None, "targets": args.targets, **res.to_dict()}
     if args.json:  # strict JSON: no NaN (mean_length when nothing succeeded)

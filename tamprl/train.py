@@ -131,12 +131,18 @@ def round_line(row: dict, recipe, episodes: int) -> str:
 @torch.no_grad()
 def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = False, pixels: bool = False,
              pixel_size: int = 80, run_log=None, log_rollouts: int = 3, weights_version: int = 0,
-             goal_sizes=(), targets: str = "row", on_failure=None) -> EvalResult:
+             goal_sizes=(), targets: str = "row", on_failure=None, numpy: bool = True) -> EvalResult:
     """Roll the learned policy out on problems seeded seed, seed+1, ...: no planner.
     The first ``log_rollouts`` episodes go to ``run_log`` (robot path, outcome).
     ``goal_sizes``: goals that name only some objects; ``targets``: the target layout
     (see ``sample_problem``: the generalization tests). ``on_failure(rollout, problem)``
-    sees each failed episode (failure analysis, ``tools/failures_2d.py``)."""
+    sees each failed episode (failure analysis, ``tools/failures_2d.py``). ``numpy``: a
+    hierarchical policy runs as a NumPy snapshot (``policy_numpy``: one state a step,
+    faster); false: through its torch modules."""
+    if numpy and isinstance(policy, HierarchicalPolicy):
+        from tamprl.domains.pickplace2d.policy_numpy import NumpyHierarchicalPolicy
+
+        policy = NumpyHierarchicalPolicy(policy, n_objects)
     env = PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, goal_sizes=goal_sizes,
                          targets=targets)
     succ, reduced, lengths = 0, [], []

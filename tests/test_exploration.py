@@ -214,3 +214,59 @@ def test_a_stall_ends_the_rollout_and_requests_the_stalled_state(node_with):
     for seed in (2000000, 2000002, 2000006):
         assert node.explore(node.policy(), sample_problem(2, seed))["success"]
     assert node.stats["stalled"] == 0
+
+
+@pytest.mark.parametrize("recipe_file, overrides", [
+    ("recipes/pickplace2d-5obj-nofeedback.yaml", []),  # uniform scales
+    ("recipes/pickplace2d-5obj-nofeedback.yaml", ["policy.input_scale=per-entry"]),
+    ("recipes/pickplace2d-2obj-tamp-centre.yaml", []),  # target prior and the held-target rule
+])
+def test_numpy_task_step_matches_the_torch_module(recipe_file, overrides):
+    """The exploration node's NumPy π_hi gives the torch module's logits and choice on
+    random states: objects held or not, goals naming some objects or all."""
+    from tensordict import TensorDict
+
+    from tamprl.domains.pickplace2d.env import encode_goal, obs_dim
+    from tamprl.domains.pickplace2d.symbolic import target_names
+    from tamprl.domains.pickplace2d.task_numpy import NumpyTaskStep
+    from tamprl.recipes import load_recipe
+    from tamprl.train import build_policy
+
+    recipe = load_recipe(recipe_file, overrides)
+    n = recipe.objects
+    torch.manual_seed(0)
+    task_policy = build_policy(recipe).eval().task_policy
+    with torch.no_grad():  # larger weights than at initialization, so the choices vary
+        for p in task_policy.trunk.parameters():
+            p.mul_(3.0)
+    fast = NumpyTaskStep(task_policy, n)
+    rng = np.random.default_rng(0)
+    types, held_rule = set(), 0
+    for trial in range(60):
+        obs = np.zeros(obs_dim(n), dtype=np.float32)
+        obs[:2] = rng.uniform(-8, 8, 2)
+        heading = rng.uniform(-np.pi, np.pi)
+        obs[2:4] = np.cos(heading), np.sin(heading)
+        obs[5:5 + 2 * n] = rng.uniform(-8, 8, 2 * n)
+        held = rng.integers(-1, n)  # -1: nothing held
+        if held >= 0:
+            obs[4] = 1.0
+            obs[5 + 2 * n + held] = 1.0
+        named = rng.permutation(n)[: rng.integers(1, n + 1)]
+        goal = encode_goal({f"can{i}": target_names()[rng.integers(geo.N_TARGETS)] for i in named}, n)
+        td = TensorDict({keys.OBSERVATION: torch.from_numpy(obs), keys.GOAL: torch.from_numpy(goal)}, batch_size=[])
+        with torch.no_grad():
+            want = task_policy.logits(td)
+            task, params = task_policy.choose(td, want)
+        got = fast.logits(obs, goal)
+        assert np.allclose(got, want.numpy(), atol=1e-4), trial
+        assert fast.choose(obs, goal, got) == (int(task), [int(p) for p in params]), trial
+        # the choice alone, on logits far from the trunk's (the held-target rule overrides them)
+        shaken = got + rng.normal(0, 20, got.shape).astype(np.float32)
+        task, params = task_policy.choose(td, torch.from_numpy(shaken))
+        assert fast.choose(obs, goal, shaken) == (int(task), [int(p) for p in params]), trial
+        types.add(int(task))
+        held_rule += bool(held in named and features.SLOT_USED[int(task), 1])
+    assert len(types) >= 2
+    if recipe.policy.target_prior:
+        assert held_rule > 0  # the held-target rule was exercised

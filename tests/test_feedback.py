@@ -74,7 +74,7 @@ def test_warm_init_ends_on_the_goal_and_sco_keeps_a_feasible_rollout(warm):
 
 
 @pytest.mark.parametrize("recipe_file, overrides", [
-    ("recipes/pickplace2d-5obj-nofeedback.yaml", []),  # per-entry scales, 2 obstacle slots
+    ("recipes/pickplace2d-5obj-nofeedback.yaml", ["policy.input_scale=per-entry"]),  # per-entry scales, 2 obstacle slots
     ("recipes/pickplace2d-2obj-tamp-centre.yaml", []),  # relative inputs: no position, no LIDAR
     ("recipes/pickplace2d-1obj.yaml", ["policy.obstacles=3", "policy.input_scale=uniform"]),  # padded slots
 ])

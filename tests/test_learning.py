@@ -452,6 +452,37 @@ def test_shipped_moved_targets_checkpoint_reaches_the_edges():
     assert res.success_rate == 1.0 and res.distance_reduced > 90
 
 
+def test_numpy_policy_follows_the_torch_policy_and_evaluates_alike():
+    """Evaluation's NumPy snapshot writes what the torch policy writes, state by state
+    along a torch rollout (5 objects, 2 obstacle slots); a batch goes to torch; and
+    seeded evaluations agree episode for episode."""
+    from tamprl.domains.pickplace2d.policy_numpy import NumpyHierarchicalPolicy
+
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-task.pt")
+    fast = NumpyHierarchicalPolicy(policy, 5)
+    env = PickPlace2DEnv(5, seed=0)
+    td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([2_000_004])))
+    with torch.no_grad():
+        roll = env.rollout(120, policy, tensordict=td, auto_reset=False)
+    changes = 0
+    for t in range(roll.shape[0]):
+        state = roll[t].select(keys.OBSERVATION, keys.LIDAR, keys.GOAL).clone()
+        got = fast(state.clone())
+        for k in (keys.TASK, keys.TASK_PARAMS):
+            assert torch.equal(got[k], roll[t][k]), (t, k)
+        for k in (keys.TASK_LOGITS, keys.ATTENTION, keys.ACTION):
+            assert torch.allclose(got[k], roll[t][k], atol=1e-5), (t, k)
+        changes += t > 0 and not torch.equal(roll[t][keys.TASK], roll[t - 1][keys.TASK])
+    assert changes >= 1  # the rollout crossed an action switch
+    batch = roll[:4].select(keys.OBSERVATION, keys.LIDAR, keys.GOAL).clone()
+    assert torch.allclose(fast(batch.clone())[keys.ACTION], roll[:4][keys.ACTION], atol=1e-5)
+    two, _ = load_policy("assets/checkpoints/pickplace2d-2obj.pt")
+    results = [evaluate(two, 2, 4, seed=2_000_000, numpy=numpy).to_dict() for numpy in (True, False)]
+    assert {k: results[0][k] for k in ("success_rate", "mean_length", "episodes")} == \
+        {k: results[1][k] for k in ("success_rate", "mean_length", "episodes")}
+    assert results[0]["distance_reduced"] == pytest.approx(results[1]["distance_reduced"], abs=1e-3)  # float32 sums
+
+
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     """SIGKILL in the middle of round 2; the same command continues from round 1's
     checkpoint and buffers."""

@@ -1,10 +1,10 @@
-"""Benchmark the exploration node's monitored rollouts: π_lo in NumPy against torch.
+"""Benchmark the exploration node's monitored rollouts: the policy in NumPy against torch.
 
-Runs the same monitored episodes (sampled problems, the node's own seed) twice from a
-checkpoint: with π_lo in NumPy for one state (``tamprl.domains.pickplace2d.motion_numpy``,
-what the node runs) and through the torch modules (the reference). π_hi, the monitor and
-MuJoCo are the same in both. The table gives per-episode medians over repeats; the
-ratio is torch over NumPy.
+Runs the same monitored episodes (sampled problems, the node's own seed) three times
+from a checkpoint: through the torch modules (the reference), with π_lo in NumPy for
+one state (``tamprl.domains.pickplace2d.motion_numpy``), and with π_hi in NumPy as well
+(``task_numpy``: what the node runs). The monitor and MuJoCo are the same in all. The
+table gives medians over repeats; the ratio is torch's time a step over each mode's.
 
     python tools/bench_exploration.py --checkpoint assets/checkpoints/pickplace2d-5obj-task.pt --episodes 10 --repeats 3
 """
@@ -40,33 +40,35 @@ def main() -> None:
     weights = WeightStore()
     weights.publish(policy.state_dict())
 
-    def run(numpy_motion: bool) -> tuple[float, int]:
+    modes = {"torch": (False, False), "numpy π_lo": (True, False), "numpy π_lo+π_hi": (True, True)}
+
+    def run(numpy_motion: bool, numpy_task: bool) -> tuple[float, int]:
         """Seconds and control steps for the episodes, from the same node seed."""
         node = ExplorationNode(recipe, PriorityQueue(), B.make_buffer(100_000), weights, seed=0)
-        node.numpy_motion = numpy_motion
+        node.numpy_motion, node.numpy_task = numpy_motion, numpy_task
         steps, t = 0, time.perf_counter()
         for _ in range(args.episodes):
             node.step()
             steps += node.env.episode_steps
         return time.perf_counter() - t, steps
 
-    rows = {True: [], False: []}
+    rows = {m: [] for m in modes}
     for _ in range(args.repeats):
-        for mode in (False, True):
-            rows[mode].append(run(mode))
+        for m, flags in modes.items():
+            rows[m].append(run(*flags))
     med = {m: (statistics.median(s for s, _ in r), statistics.median(n for _, n in r)) for m, r in rows.items()}
+    per_step = {m: 1000 * s / max(n, 1) for m, (s, n) in med.items()}
     print(f"# exploration node, {recipe.objects} objects, {args.episodes} episodes x {args.repeats} repeats, "
           f"checkpoint {args.checkpoint}")
-    print(f"{'π_lo':<8}{'episodes':>9}{'steps':>8}{'s':>8}{'ms/episode':>12}{'ms/step':>9}")
-    for m, name in ((False, "torch"), (True, "numpy")):
+    print(f"{'policy':<17}{'episodes':>9}{'steps':>8}{'s':>8}{'ms/episode':>12}{'ms/step':>9}{'vs torch':>10}")
+    for m in modes:
         s, n = med[m]
-        print(f"{name:<8}{args.episodes:>9}{n:>8}{s:>8.2f}{1000 * s / args.episodes:>12.1f}{1000 * s / max(n, 1):>9.3f}")
-    ratio = (med[False][0] / med[False][1]) / (med[True][0] / med[True][1])
-    print(f"numpy gain per step: {ratio:.2f}x")
+        print(f"{m:<17}{args.episodes:>9}{n:>8}{s:>8.2f}{1000 * s / args.episodes:>12.1f}{per_step[m]:>9.3f}"
+              f"{per_step['torch'] / per_step[m]:>9.2f}x")
     if args.json:
         print(json.dumps({"objects": recipe.objects, "episodes": args.episodes, "repeats": args.repeats,
-                          "torch_ms_per_step": 1000 * med[False][0] / med[False][1],
-                          "numpy_ms_per_step": 1000 * med[True][0] / med[True][1], "speedup_per_step": ratio}))
+                          "ms_per_step": per_step, "steps": {m: med[m][1] for m in modes},
+                          "speedup_per_step": {m: per_step["torch"] / per_step[m] for m in modes}}))
 
 
 if __name__ == "__main__":

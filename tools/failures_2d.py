@@ -37,6 +37,8 @@ def main() -> None:
                     help="target layout, as for tamprl eval (edges: the moved-targets test)")
     ap.add_argument("--goal-sizes", default="", metavar="K[,K...]",
                     help="goals naming only K of the objects, as for tamprl eval (the held-out goal-size test)")
+    ap.add_argument("--torch", action="store_true",
+                    help="run the policy through its torch modules, not the NumPy snapshot (the same episodes)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
@@ -62,7 +64,7 @@ def main() -> None:
 
     with torch.no_grad():
         res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, on_failure=on_failure,
-                       targets=args.targets, goal_sizes=sizes)
+                       targets=args.targets, goal_sizes=sizes, numpy=not args.torch)
     cats = Counter(f["category"] for f in failed)
     flags = Counter(x for f in failed for x in f["flags"])
     n = args.episodes

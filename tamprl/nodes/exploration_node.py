@@ -74,7 +74,10 @@ class ExplorationNode:
         self.after = recipe.feedback.task_after
         self._policy = None
         self._version = -1
-        self.numpy_motion = True  # π_lo in NumPy (motion_numpy); False: the torch modules (tools/bench_exploration.py)
+        # π_lo and π_hi in NumPy for one state (motion_numpy, task_numpy); False: the
+        # torch modules (the reference in tools/bench_exploration.py)
+        self.numpy_motion = True
+        self.numpy_task = True
         self.stats = {"episodes": 0, "successes": 0, "negatives": 0, "requests": 0, "dropped": 0, "abandoned": 0,
                       PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0, COLLISION: 0,
                       RECOVERY: 0, STALLED: 0}
@@ -106,11 +109,12 @@ class ExplorationNode:
         return self.explore(policy, problem)
 
     # -- algorithm 3 --
-    def _sample(self, task_policy, logits: torch.Tensor, temperature: float, tried: set[str]) -> str | None:
+    def _sample(self, task_policy, logits, temperature: float, tried: set[str]) -> str | None:
         """A proposal drawn from softmax(logits / temperature), type first and then the
         slots of that type; proposals already tried at this state are drawn again."""
         from tamprl.domains.pickplace2d import features
 
+        logits = torch.as_tensor(logits)  # NumPy logits from task_numpy: one draw path for both
         for _ in range(50):
             heads = task_policy.heads(logits)
             t = int(torch.multinomial(torch.softmax(heads[0] / temperature, -1), 1, generator=self.gen))
@@ -136,11 +140,13 @@ class ExplorationNode:
         """One monitored rollout of ``policy`` on ``problem``: what it added."""
         from tamprl.domains.pickplace2d import features
         from tamprl.domains.pickplace2d.motion_numpy import NumpyMotionStep
+        from tamprl.domains.pickplace2d.task_numpy import NumpyTaskStep
         from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, travel
 
         env, dom, cfg = self.env, self.domain, self.cfg
         task_policy = policy.task_policy
         motion = NumpyMotionStep(policy, env.n_objects) if self.numpy_motion else None  # one state: see its module
+        fast_task = NumpyTaskStep(task_policy, env.n_objects) if self.numpy_task else None  # likewise
         started = None  # the action ``motion`` was last started for
         td = env.reset_problem(problem)
         negatives: list[TensorDict] = []
@@ -193,8 +199,13 @@ class ExplorationNode:
                 if cfg.push_ends_rollout:
                     break
                 resting = world.obj_pos.copy()  # the next push counts from where things lie now
-            logits = task_policy.logits(td)
-            task, params = task_policy.choose(td, logits)
+            if fast_task is not None:
+                obs, goal = td[keys.OBSERVATION].numpy(), td[keys.GOAL].numpy()
+                logits = fast_task.logits(obs, goal)
+                task, params = fast_task.choose(obs, goal, logits)
+            else:
+                logits = task_policy.logits(td)
+                task, params = task_policy.choose(td, logits)
             proposal = features.action_name(int(task), [int(p) for p in params])
             done = current is None or dom.postconditions_hold(world, current)
             watch_stall = cfg.stall_steps > 0

@@ -276,6 +276,13 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
         else:
             pending[learner.step.remote(counts["refined_plans"])] = (kind, 0, None)
 
+    def submit_round(args: tuple) -> None:
+        """A round's end (evaluation, checkpoint) on the training actor. The driver does
+        not wait for it: while the actor evaluates, the task, motion and exploration
+        nodes go on (a blocking wait idled them for the whole evaluation, up to a third
+        of a 5-object run's early rounds, whose failed episodes run 800 steps)."""
+        pending[learner.end_round.remote(*args)] = ("round", 0, args)
+
     parked: set[int] = set()  # exploration nodes waiting for the motion nodes
 
     def explore_allowed() -> bool:
@@ -295,6 +302,14 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 time.sleep(0.5)  # still restarting
         for k, rows_ref in sorted(unsaved.items()):
             learner.extend.remote(k, rows_ref)
+
+    def finish_round(row: dict, args: tuple) -> None:
+        nonlocal next_round
+        for k in [k for k in unsaved if k <= args[3]]:  # the round's checkpoint holds these row batches
+            del unsaved[k]
+        history.append(row)
+        _log_row(row, logger, recipe, verbose)
+        next_round = time.perf_counter() + 60.0 * rt.round_min
 
     for i in range(len(tasks)):
         submit("task", i)
@@ -316,11 +331,18 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 try:
                     out = ray.get(ref)
                 except ray.exceptions.RayActorError:
+                    if kind == "round":
+                        resend()
+                        submit_round(rows)  # the same round again, after the rows it must hold
+                        continue
                     if kind == "train":
                         resend()
                     else:
                         counts["restarts"] += 1  # the actor died with this step; Ray restarts it
                     submit(kind, i)
+                    continue
+                if kind == "round":
+                    finish_round(out, rows)
                     continue
                 if kind == "task":
                     counts["task_plans"] += out.get("planned", 0)
@@ -373,7 +395,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                                 buffer=buffer_size, loss=f"{last_losses.get('loss_task', float('nan')):.3f}",
                                 v=version, success=f"{last.get('success_rate', float('nan')):.0%}")
                 next_console = time.perf_counter() + CONSOLE_EVERY_S
-            if time.perf_counter() >= next_round:
+            if time.perf_counter() >= next_round and not any(k == "round" for k, _, _ in pending.values()):
                 stats = {**counts, "q_task": ray.get(q_task.size.remote()), "q_motion": ray.get(q_motion.size.remote()),
                          "weights_version": version, "train_steps": train_steps, "motion_nodes": len(motions), "task_nodes": len(tasks),
                          **last_losses}
@@ -381,11 +403,11 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 minutes = (time.perf_counter() - start) / 60.0
                 stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
                 stats.update(explore_totals([n.totals() for n in explore_stats]))
-                row = _end_round(learner, stats, time.perf_counter() - start, len(history) + 1, seq, resend)
-                unsaved.clear()
-                history.append(row)
-                _log_row(row, logger, recipe, verbose)
-                next_round = time.perf_counter() + 60.0 * rt.round_min
+                submit_round((stats, time.perf_counter() - start, len(history) + 1, seq))
+                next_round = float("inf")  # set again when this round is in
+        for ref, (kind, _, args) in list(pending.items()):  # out of time with a round's end under way: wait for it
+            if kind == "round":
+                finish_round(_end_round(learner, *args, resend, first=ref), args)
     finally:
         bar.close()
         for a in tasks + motions + explorers + [learner]:
@@ -393,15 +415,18 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     return history
 
 
-def _end_round(learner, stats: dict, elapsed: float, round_no: int, last_seq: int, resend) -> dict:
-    """The training actor's round end; retried (after resending the rows) if it dies."""
+def _end_round(learner, stats: dict, elapsed: float, round_no: int, last_seq: int, resend, first=None) -> dict:
+    """The training actor's round end, waited for (``first``: the call already under
+    way); retried, after resending the rows, if the actor dies."""
     import ray
 
+    ref = first
     while True:
         try:
-            return ray.get(learner.end_round.remote(stats, elapsed, round_no, last_seq))
+            return ray.get(ref if ref is not None else learner.end_round.remote(stats, elapsed, round_no, last_seq))
         except ray.exceptions.RayActorError:
             resend()
+            ref = None
 
 
 def _log_row(row: dict, logger, recipe, verbose: bool) -> None:

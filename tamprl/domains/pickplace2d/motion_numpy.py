@@ -92,7 +92,8 @@ class NumpyMotionStep:
         """tanh of the chosen schema's net on (scaled own inputs, attention), float64."""
         own = obs[self.entries] if self.relative else np.concatenate(
             [obs * self.obs_scale, lidar.astype(np.float32) * self.lidar_scale])
-        x = np.concatenate([own, self.attention(obs)]).astype(np.float32, copy=False)
+        self.last_attention = self.attention(obs)  # what the torch policy writes under keys.ATTENTION
+        x = np.concatenate([own, self.last_attention]).astype(np.float32, copy=False)
         layers = self.nets[self.task]
         for w, b in layers[:-1]:
             x = np.maximum(x @ w + b, 0)

@@ -1,0 +1,53 @@
+"""π_lo ∘ π_hi in NumPy as a TorchRL policy: evaluation's rollouts, one state a step.
+
+Evaluation steps one environment, so the hierarchical policy sees one state at a time
+and torch dispatch outweighs the arithmetic: profiled over four 5-object episodes, the
+torch policy took 42% of the rollout beside 19% in ``mj_step``. This module runs
+:class:`~task_numpy.NumpyTaskStep` and :class:`~motion_numpy.NumpyMotionStep` behind the
+same keys, so ``env.rollout`` and the failure analysis read it as they read the torch
+policy (``tools/bench_eval.py`` gives the gain, ``tests/test_learning.py`` the agreement).
+A batch goes to the torch policy it was built from.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModuleBase
+
+from tamprl.data import keys
+from tamprl.domains.pickplace2d.motion_numpy import NumpyMotionStep
+from tamprl.domains.pickplace2d.task_numpy import NumpyTaskStep
+
+
+class NumpyHierarchicalPolicy(TensorDictModuleBase):
+    """A snapshot of a :class:`HierarchicalPolicy`'s weights (build one per evaluation:
+    it does not follow later weight updates)."""
+
+    def __init__(self, policy, n_objects: int):
+        super().__init__()
+        self.policy = policy
+        self.in_keys = [keys.OBSERVATION, keys.LIDAR, keys.GOAL]
+        self.out_keys = [keys.TASK, keys.TASK_PARAMS, keys.TASK_LOGITS, keys.ATTENTION, keys.ACTION]
+        self.task = NumpyTaskStep(policy.task_policy, n_objects)
+        self.motion = NumpyMotionStep(policy, n_objects)
+        self._started = None  # (task, params, goal bytes) the motion step was started for
+
+    @torch.no_grad()
+    def forward(self, td):
+        if td.batch_dims:
+            return self.policy(td)
+        obs, goal = td.get(keys.OBSERVATION).numpy(), td.get(keys.GOAL).numpy()
+        logits = self.task.logits(obs, goal)
+        task, params = self.task.choose(obs, goal, logits)
+        started = (task, tuple(params), goal.tobytes())
+        if started != self._started:  # the goal and the target stay fixed while the action does
+            self.motion.start(task, params, goal)
+            self._started = started
+        action = self.motion.controls(obs, td.get(keys.LIDAR).numpy())
+        td.set(keys.TASK, torch.tensor(task))
+        td.set(keys.TASK_PARAMS, torch.tensor(params))
+        td.set(keys.TASK_LOGITS, torch.from_numpy(logits))
+        td.set(keys.ATTENTION, torch.from_numpy(self.motion.last_attention.copy()))
+        td.set(keys.ACTION, torch.from_numpy(action.astype(np.float32)))
+        return td
