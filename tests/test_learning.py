@@ -476,11 +476,15 @@ def test_numpy_policy_follows_the_torch_policy_and_evaluates_alike():
     assert changes >= 1  # the rollout crossed an action switch
     batch = roll[:4].select(keys.OBSERVATION, keys.LIDAR, keys.GOAL).clone()
     assert torch.allclose(fast(batch.clone())[keys.ACTION], roll[:4][keys.ACTION], atol=1e-5)
-    two, _ = load_policy("assets/checkpoints/pickplace2d-2obj.pt")
-    results = [evaluate(two, 2, 4, seed=2_000_000, numpy=numpy).to_dict() for numpy in (True, False)]
-    assert {k: results[0][k] for k in ("success_rate", "mean_length", "episodes")} == \
-        {k: results[1][k] for k in ("success_rate", "mean_length", "episodes")}
-    assert results[0]["distance_reduced"] == pytest.approx(results[1]["distance_reduced"], abs=1e-3)  # float32 sums
+    # problems 2000004-2000009: 5 successes and one transfer stopping short (2000009)
+    outcomes = []
+    for numpy in (True, False):
+        failed = []
+        res = evaluate(policy, 5, 6, seed=2_000_004, numpy=numpy,
+                       on_failure=lambda roll, problem: failed.append((problem.seed, roll.shape[0])))
+        outcomes.append((res.success_rate, res.mean_length, failed, res.distance_reduced))
+    assert outcomes[0][:3] == outcomes[1][:3] and outcomes[0][2] == [(2_000_009, 800)]
+    assert outcomes[0][3] == pytest.approx(outcomes[1][3], abs=1e-3)  # float32 sums
 
 
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):

@@ -110,21 +110,24 @@ def _age_s(pid: str) -> float:
     return float(out) if out else float("inf")
 
 
-@pytest.mark.parametrize("actor", ["MotionActor", "TrainingActor"])
+@pytest.mark.parametrize("actor", ["MotionActor", "TrainingActor", "TrainingActor.end_round"])
 def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
-    """SIGKILL a motion actor, or the training actor that holds the buffers: the run
-    completes and the saved buffers hold every transition the motion nodes reported."""
+    """SIGKILL a motion actor, or the training actor that holds the buffers (while it
+    trains, or in a round's end, which the driver does not wait for): the run completes
+    and the saved buffers hold every transition the motion nodes reported."""
     pytest.importorskip("ray")
     run = tmp_path / "run"
+    in_round = actor.endswith(".end_round")  # Ray titles the process after the method it runs
     args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke-ray.yaml", "--out", str(run), "--quiet",
-            "train.rounds=3", "runtime.round_min=0.3", "eval.episodes=2", "runtime.motion_nodes=2"]
+            "train.rounds=3", "runtime.round_min=0.3", f"eval.episodes={30 if in_round else 2}",
+            "runtime.motion_nodes=2"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     killed = False
     t_start = time.time()
     deadline = time.time() + 240
     seen = None
     while time.time() < deadline and proc.poll() is None and not killed:
-        time.sleep(1.0)
+        time.sleep(0.2 if in_round else 1.0)
         # only this run's actors: started after the test did (another Ray may be winding down)
         age_limit = time.time() - t_start
         ps = [pid for pid in subprocess.run(["pgrep", "-f", f"ray::{actor}"], capture_output=True,
@@ -132,7 +135,7 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
         if not ps:
             continue
         seen = seen or time.time()
-        if time.time() - seen < 3.0:  # let the actors work a little first
+        if time.time() - seen < (0.5 if in_round else 3.0):  # let the actors work a little first
             continue
         try:
             os.kill(int(ps[0]), signal.SIGKILL)
@@ -150,6 +153,8 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     for key in ("train_steps", "weights_version", "refined_plans"):
         seq = [r[key] for r in hist]
         assert seq == sorted(seq), (key, seq)
+    if in_round:  # the round the kill cut short was evaluated and checkpointed again, once
+        assert [r["round"] for r in hist] == [1, 2, 3]
     if actor == "MotionActor":  # a Ray run resumes: buffers reloaded, totals count on from the last round
         out = _train("recipes/smoke-ray.yaml", run, "--resume", "train.rounds=4", "runtime.round_min=0.7",
                      "eval.episodes=2", "runtime.motion_nodes=2")

@@ -34,3 +34,20 @@ def test_reuse_keeps_unchanged_cells_and_drops_changed_checkpoints(tmp_path):
     log = _table(out, "assets/checkpoints/pickplace2d-1obj.pt").stdout
     assert "dropped" in log and "changed since" in log
     assert [r["label"] for r in json.loads(out.with_suffix(".json").read_text())] == ["tamp-feedback"]
+
+
+def test_plot_runs_reads_run_dirs_histories_and_checkpoints(tmp_path):
+    """A shipped checkpoint plots without its run directory; a bad path says what to give."""
+    run = tmp_path / "run"
+    run.mkdir()
+    hist = [{"round": 1, "wall_s": 60.0, "refined_plans": 10, "success_rate": 0.2},
+            {"round": 2, "wall_s": 120.0, "refined_plans": 25, "success_rate": 0.6}]
+    (run / "history.json").write_text(json.dumps(hist))
+    out = tmp_path / "plot.png"
+    cmd = [sys.executable, str(ROOT / "tools/plot_runs.py"), f"{run}=dir", f"{run / 'history.json'}=file",
+           "assets/checkpoints/pickplace2d-5obj-task.pt=task feedback", "--x", "both", "--out", str(out)]
+    subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    bad = subprocess.run([sys.executable, str(ROOT / "tools/plot_runs.py"), str(tmp_path / "nothing"), "--out",
+                          str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode != 0 and "give a run directory, a history .json or a checkpoint .pt" in bad.stderr

@@ -1,6 +1,9 @@
 """Validation success against wall-clock time (or refined plans) for several runs, in one PNG.
 
-    python tools/plot_runs.py RUN_DIR[=LABEL] ... --out docs/img/compare.png [--x time|plans|both]
+    python tools/plot_runs.py RUN[=LABEL] ... --out docs/img/compare.png [--x time|plans|both]
+
+RUN is a run directory, its ``history.json``, or a checkpoint (``.pt``, which carries
+the history: ``assets/checkpoints/pickplace2d-5obj-task.pt="task feedback"``).
 
 ``plans`` (the node runtimes' refined plans) is the axis to compare runs that shared
 the machine with other work: training is capped per delivered plan, so success per
@@ -14,9 +17,27 @@ import json
 from pathlib import Path
 
 
+def read_history(path: Path) -> tuple[Path, list[dict]]:
+    """A run's rounds from its directory, a history JSON file, or a checkpoint (which
+    carries the history: shipped checkpoints plot without their run directory)."""
+    if path.is_dir():
+        path = path / "history.json"
+    if not path.exists():
+        raise SystemExit(f"{path}: not found (give a run directory, a history .json or a checkpoint .pt)")
+    if path.suffix == ".pt":
+        import torch
+
+        hist = torch.load(path, weights_only=False, map_location="cpu").get("history")
+        if not hist:
+            raise SystemExit(f"{path}: the checkpoint carries no training history")
+        return path, hist
+    return path, json.loads(path.read_text())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", help="RUN_DIR or RUN_DIR=label")
+    ap.add_argument("runs", nargs="+", help="RUN (a run directory, its history.json or a checkpoint .pt), "
+                                             "or RUN=label")
     ap.add_argument("--out", required=True)
     ap.add_argument("--title", default="")
     ap.add_argument("--x", choices=["time", "plans", "both"], default="time")
@@ -31,10 +52,7 @@ def main() -> None:
     for ax, kind in zip(axes[0], axes_kinds):
         for spec in args.runs:
             path, _, label = spec.partition("=")
-            hist_file = Path(path) / "history.json"
-            if not hist_file.exists():
-                raise SystemExit(f"{hist_file}: not found (is {path} a run directory?)")
-            hist = json.loads(hist_file.read_text())
+            hist_file, hist = read_history(Path(path))
             if kind == "plans" and any("refined_plans" not in h for h in hist):
                 raise SystemExit(f"{hist_file}: no refined_plans (a rounds-runtime run); use --x time")
             x = [h["wall_s"] / 60 for h in hist] if kind == "time" else [h["refined_plans"] for h in hist]

@@ -289,19 +289,35 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
         episodes = sum(n.totals().get("episodes", 0) for n in explore_stats)
         return exploration_allowed(recipe.exploration, episodes, counts["refined_plans"])
 
-    def resend():
-        """After a training-actor restart: everything since its checkpoint, again (the
-        actor skips batches its checkpoint already holds)."""
-        counts["restarts"] += 1
+    def recover():
+        """After a training-actor restart: every row batch since its checkpoint, again
+        (the actor skips batches its checkpoint already holds). A round's end under way
+        is submitted again between the batches it must hold and the later ones, the
+        order the first submission had, so its checkpoint's ``last_seq`` stays true.
+        Several failed calls report one restart: it is handled once."""
         while True:
             try:
-                live["incarnation"] = ray.get(learner.state.remote())["incarnation"]
+                incarnation = ray.get(learner.state.remote())["incarnation"]
+                if incarnation == live["incarnation"]:
+                    return  # this restart was handled when another call reported it
                 ray.get(learner.resume_counters.remote(version, train_steps))
                 break
             except ray.exceptions.RayActorError:
                 time.sleep(0.5)  # still restarting
+        live["incarnation"] = incarnation
+        counts["restarts"] += 1
+        under_way = [(ref, args) for ref, (kind, _, args) in pending.items() if kind == "round"]
+        cut = under_way[0][1][3] if under_way else float("inf")
         for k, rows_ref in sorted(unsaved.items()):
-            learner.extend.remote(k, rows_ref)
+            if k <= cut:
+                learner.extend.remote(k, rows_ref)
+        if under_way:
+            ref, args = under_way[0]
+            pending.pop(ref)
+            submit_round(args)
+        for k, rows_ref in sorted(unsaved.items()):
+            if k > cut:
+                learner.extend.remote(k, rows_ref)
 
     def finish_round(row: dict, args: tuple) -> None:
         nonlocal next_round
@@ -332,11 +348,14 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                     out = ray.get(ref)
                 except ray.exceptions.RayActorError:
                     if kind == "round":
-                        resend()
-                        submit_round(rows)  # the same round again, after the rows it must hold
+                        pending[ref] = (kind, i, rows)  # recover() submits it again in its place
+                        recover()
+                        if ref in pending:  # the restart was already handled: just ask again
+                            pending.pop(ref)
+                            submit_round(rows)
                         continue
                     if kind == "train":
-                        resend()
+                        recover()
                     else:
                         counts["restarts"] += 1  # the actor died with this step; Ray restarts it
                     submit(kind, i)
@@ -370,7 +389,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 else:
                     step_out, published, buffer_size = out
                     if step_out["incarnation"] != live["incarnation"]:  # it restarted since we last looked
-                        resend()
+                        recover()
                     train_steps = max(step_out["steps"], train_steps)  # a restarted actor may lag behind
                     if "trained" in step_out:
                         last_losses = {k: v for k, v in step_out.items() if k.startswith(("loss", "accuracy"))}
@@ -405,28 +424,26 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 stats.update(explore_totals([n.totals() for n in explore_stats]))
                 submit_round((stats, time.perf_counter() - start, len(history) + 1, seq))
                 next_round = float("inf")  # set again when this round is in
-        for ref, (kind, _, args) in list(pending.items()):  # out of time with a round's end under way: wait for it
-            if kind == "round":
-                finish_round(_end_round(learner, *args, resend, first=ref), args)
+        while True:  # out of time with a round's end under way: wait for it
+            under_way = [(ref, args) for ref, (kind, _, args) in pending.items() if kind == "round"]
+            if not under_way:
+                break
+            ref, args = under_way[0]
+            try:
+                row = ray.get(ref)
+            except ray.exceptions.RayActorError:
+                recover()  # submits the round again
+                if ref in pending:
+                    pending.pop(ref)
+                    submit_round(args)
+                continue
+            pending.pop(ref)
+            finish_round(row, args)
     finally:
         bar.close()
         for a in tasks + motions + explorers + [learner]:
             ray.kill(a, no_restart=True)
     return history
-
-
-def _end_round(learner, stats: dict, elapsed: float, round_no: int, last_seq: int, resend, first=None) -> dict:
-    """The training actor's round end, waited for (``first``: the call already under
-    way); retried, after resending the rows, if the actor dies."""
-    import ray
-
-    ref = first
-    while True:
-        try:
-            return ray.get(ref if ref is not None else learner.end_round.remote(stats, elapsed, round_no, last_seq))
-        except ray.exceptions.RayActorError:
-            resend()
-            ref = None
 
 
 def _log_row(row: dict, logger, recipe, verbose: bool) -> None:
