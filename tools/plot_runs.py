@@ -49,14 +49,16 @@ def main() -> None:
 
     axes_kinds = ["time", "plans"] if args.x == "both" else [args.x]
     fig, axes = plt.subplots(1, len(axes_kinds), figsize=(6.5 * len(axes_kinds), 3.8), squeeze=False)
+    runs = []  # (file, history, label), read once for both axes
+    for spec in args.runs:
+        path, _, label = spec.partition("=")
+        runs.append((*read_history(Path(path)), label or path))
     for ax, kind in zip(axes[0], axes_kinds):
-        for spec in args.runs:
-            path, _, label = spec.partition("=")
-            hist_file, hist = read_history(Path(path))
+        for hist_file, hist, label in runs:
             if kind == "plans" and any("refined_plans" not in h for h in hist):
                 raise SystemExit(f"{hist_file}: no refined_plans (a rounds-runtime run); use --x time")
             x = [h["wall_s"] / 60 for h in hist] if kind == "time" else [h["refined_plans"] for h in hist]
-            ax.plot(x, [100 * h["success_rate"] for h in hist], "o-", ms=3, label=label or path)
+            ax.plot(x, [100 * h["success_rate"] for h in hist], "o-", ms=3, label=label)
         ax.set_xlabel("wall-clock minutes" if kind == "time" else "refined plans (supervision delivered)")
         ax.set_ylabel("held-out success % (validation episodes)")
         ax.set_ylim(-2, 102)

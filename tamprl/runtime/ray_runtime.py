@@ -283,6 +283,19 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
         of a 5-object run's early rounds, whose failed episodes run 800 steps)."""
         pending[learner.end_round.remote(*args)] = ("round", 0, args)
 
+    def round_under_way():
+        """(ref, args) of the round's end in flight, or None (there is one at a time)."""
+        return next(((ref, args) for ref, (kind, _, args) in pending.items() if kind == "round"), None)
+
+    def retry_round(ref, args) -> None:
+        """The round's end died with the training actor: recover, which asks for it
+        again; if another failed call had this restart handled already, ask here."""
+        pending[ref] = ("round", 0, args)
+        recover()
+        if ref in pending:
+            pending.pop(ref)
+            submit_round(args)
+
     parked: set[int] = set()  # exploration nodes waiting for the motion nodes
 
     def explore_allowed() -> bool:
@@ -306,15 +319,14 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 time.sleep(0.5)  # still restarting
         live["incarnation"] = incarnation
         counts["restarts"] += 1
-        under_way = [(ref, args) for ref, (kind, _, args) in pending.items() if kind == "round"]
-        cut = under_way[0][1][3] if under_way else float("inf")
+        under_way = round_under_way()
+        cut = under_way[1][3] if under_way else float("inf")
         for k, rows_ref in sorted(unsaved.items()):
             if k <= cut:
                 learner.extend.remote(k, rows_ref)
         if under_way:
-            ref, args = under_way[0]
-            pending.pop(ref)
-            submit_round(args)
+            pending.pop(under_way[0])
+            submit_round(under_way[1])
         for k, rows_ref in sorted(unsaved.items()):
             if k > cut:
                 learner.extend.remote(k, rows_ref)
@@ -348,11 +360,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                     out = ray.get(ref)
                 except ray.exceptions.RayActorError:
                     if kind == "round":
-                        pending[ref] = (kind, i, rows)  # recover() submits it again in its place
-                        recover()
-                        if ref in pending:  # the restart was already handled: just ask again
-                            pending.pop(ref)
-                            submit_round(rows)
+                        retry_round(ref, rows)
                         continue
                     if kind == "train":
                         recover()
@@ -414,7 +422,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                                 buffer=buffer_size, loss=f"{last_losses.get('loss_task', float('nan')):.3f}",
                                 v=version, success=f"{last.get('success_rate', float('nan')):.0%}")
                 next_console = time.perf_counter() + CONSOLE_EVERY_S
-            if time.perf_counter() >= next_round and not any(k == "round" for k, _, _ in pending.values()):
+            if time.perf_counter() >= next_round:  # never while a round's end is in flight (next_round is inf)
                 stats = {**counts, "q_task": ray.get(q_task.size.remote()), "q_motion": ray.get(q_motion.size.remote()),
                          "weights_version": version, "train_steps": train_steps, "motion_nodes": len(motions), "task_nodes": len(tasks),
                          **last_losses}
@@ -424,20 +432,14 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 stats.update(explore_totals([n.totals() for n in explore_stats]))
                 submit_round((stats, time.perf_counter() - start, len(history) + 1, seq))
                 next_round = float("inf")  # set again when this round is in
-        while True:  # out of time with a round's end under way: wait for it
-            under_way = [(ref, args) for ref, (kind, _, args) in pending.items() if kind == "round"]
-            if not under_way:
-                break
-            ref, args = under_way[0]
+        while (under_way := round_under_way()) is not None:  # out of time with a round's end in flight: wait
+            ref, args = under_way
+            pending.pop(ref)
             try:
                 row = ray.get(ref)
             except ray.exceptions.RayActorError:
-                recover()  # submits the round again
-                if ref in pending:
-                    pending.pop(ref)
-                    submit_round(args)
+                retry_round(ref, args)
                 continue
-            pending.pop(ref)
             finish_round(row, args)
     finally:
         bar.close()
