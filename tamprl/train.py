@@ -23,6 +23,7 @@ from tqdm import tqdm
 from tamprl.data import buffers as B
 from tamprl.data.collection import SupervisionCollector
 from tamprl.data.run_log import RunLog
+from tamprl.data.sampling import StorageSampler
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d import geometry as geo
@@ -223,6 +224,8 @@ class Trainer:
         self.elapsed = 0.0  # wall-clock seconds over all sessions of this run
         self.history: list[dict] = []
         self.episodes_collected = 0
+        self._samplers: dict = {}  # (buffer, keys) -> StorageSampler
+        self._ema_tensors = None  # see _update_ema
         self.runtime_state: dict = {}  # what a runtime keeps in the checkpoint (the Ray one: the last row batch)
         self._collector: SupervisionCollector | None = None
         self.run_log = RunLog(self.run_dir)  # events for tamprl export-mcap
@@ -325,7 +328,7 @@ class Trainer:
             loss.backward()
             self.motion_opt.step()
             if self.ema is not None:
-                self.ema.update_parameters(self.policy)
+                self._update_ema()
             losses["loss_motion"].append(float(loss))
         self.policy.eval()
         return {k: float(np.mean(v)) for k, v in losses.items() if v}
@@ -333,21 +336,46 @@ class Trainer:
     def _mixed(self, parts: list[tuple[str, float]], keys_: tuple[str, ...]):
         """One batch drawn from several buffers by their shares (``train.mix``); shares
         of empty buffers go to the rest. A single source is sampled as is."""
-        live = [(self.buffers[n], w) for n, w in parts if w > 0 and len(self.buffers[n])]
-        if len(live) == 1:
-            return live[0][0].sample()
+        live = [(n, w) for n, w in parts if w > 0 and len(self.buffers[n])]
         bs = self.recipe.train.batch_size
         total = sum(w for _, w in live)
         counts = [int(round(bs * w / total)) for _, w in live]
         counts[0] += bs - sum(counts)
         tds = []
-        for (buf, _), k in zip(live, counts):
+        for (name, _), k in zip(live, counts):
             if k > 0:
-                td = buf.sample(batch_size=k).select(*keys_, "negative", strict=False)
+                td = self._sampler(name, keys_).sample(k)
                 if "negative" not in td.keys():
                     td.set("negative", torch.zeros(k, dtype=torch.bool))
                 tds.append(td)
-        return torch.cat(tds)
+        return tds[0] if len(tds) == 1 else torch.cat(tds)
+
+    def _sampler(self, name: str, keys_: tuple) -> StorageSampler:
+        key = (name, keys_)
+        if key not in self._samplers:
+            self._samplers[key] = StorageSampler(self.buffers[name], (*keys_, "negative", *B.OPTIONAL_KEYS))
+        return self._samplers[key]
+
+    @torch.no_grad()
+    def _update_ema(self) -> None:
+        """``AveragedModel.update_parameters`` with the tensor lists built once: its
+        per-step walk over modules, parameters and buffers took 2.4 ms of a 5-object
+        step (cProfile of ``fit``) for one fused lerp. Same arithmetic: a copy at the
+        first update, then ``_ema_with_warmup``'s decay on n_averaged; buffers copied."""
+        if self._ema_tensors is None:
+            self._ema_tensors = ([p.detach() for p in self.ema.module.parameters()],
+                                 [p.detach() for p in self.policy.parameters()],
+                                 list(self.ema.module.buffers()), list(self.policy.buffers()))
+        averaged, current, avg_buffers, buffers = self._ema_tensors
+        n = int(self.ema.n_averaged)
+        if n == 0:
+            torch._foreach_copy_(averaged, current)
+        else:
+            d = min(self.recipe.train.ema_decay, (1.0 + n) / (10.0 + n))
+            torch._foreach_lerp_(averaged, current, 1.0 - d)
+        if buffers:
+            torch._foreach_copy_(avg_buffers, buffers)
+        self.ema.n_averaged += 1
 
     def _task_batch(self):
         m = self.recipe.train.mix

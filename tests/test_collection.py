@@ -33,3 +33,41 @@ def test_collection_is_seeded():
     a = _collect(workers=1, episodes=2)[3]
     b = _collect(workers=1, episodes=2)[3]
     assert len(a) == len(b) and torch.equal(a[: len(a)][keys.ACTION], b[: len(b)][keys.ACTION])
+
+
+def test_expert_episode_gives_the_rows_env_rollout_gives():
+    """The motion node's NumPy episode loop against ``env.rollout`` with the same expert:
+    the same supervision rows, bit for bit, and the same noise stream after."""
+    import numpy as np
+
+    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+    from tamprl.domains.pickplace2d.world import sample_problem
+    from tamprl.tamp.expert import ExpertPolicy
+    from tamprl.tamp.expert_episode import expert_episode
+    from tamprl.tamp.run import make_solver
+
+    solver = make_solver("pickplace2d", "ff", None)
+    for n, seed, follow in ((2, 3, True), (5, 11, True), (2, 8, False)):
+        problem = sample_problem(n, seed)
+        refined = solver.solve(problem, seed=seed).steps if follow else None
+        rows, rngs, qpos = [], [], []
+        for fast in (False, True):
+            env = PickPlace2DEnv(n, seed=seed)
+            expert = ExpertPolicy(solver, n, action_noise=0.2, seed=seed)
+            if follow:
+                expert.follow(refined)
+            if fast:
+                roll = expert_episode(env, expert, problem)
+            else:
+                roll = env.rollout(env.max_steps, expert, tensordict=env.reset_problem(problem), auto_reset=False,
+                                   break_when_any_done=True)
+            rows.append(B.supervision(roll))
+            rngs.append(expert._rng.bit_generator.state["state"])
+            qpos.append(env.sim.data.qpos.copy())
+        (task_a, motion_a), (task_b, motion_b) = rows
+        assert len(task_a) > 20 and len(task_a) == len(task_b)
+        for a, b in ((task_a, task_b), (motion_a, motion_b)):
+            assert set(a.keys(True, True)) == set(b.keys(True, True))
+            for k in a.keys(True, True):
+                assert a[k].dtype == b[k].dtype and torch.equal(a[k], b[k]), (n, seed, k)
+        assert rngs[0] == rngs[1] and np.array_equal(qpos[0], qpos[1])

@@ -270,3 +270,25 @@ def test_numpy_task_step_matches_the_torch_module(recipe_file, overrides):
     assert len(types) >= 2
     if recipe.policy.target_prior:
         assert held_rule > 0  # the held-target rule was exercised
+
+
+def test_the_numpy_step_loop_explores_as_env_step_does(node_with):
+    """env.advance in place of env.step: the same negatives, requests and stats, for a
+    good policy (4 episodes) and one that proposes place everywhere (2)."""
+    for edit, kw, seeds in ((None, dict(push_tolerance=0.1, push_recovery=True, stall_steps=20), range(300, 304)),
+                            (_always_place, dict(max_candidates=3), range(12, 14))):
+        runs = []
+        for numpy_env in (True, False):
+            node, q, neg = node_with(edit, **kw)
+            node.numpy_env = numpy_env
+            outs = [node.explore(node.policy(), sample_problem(2, s)) for s in seeds]
+            reqs = []
+            while q.size():
+                r = q.pop()
+                reqs.append((r.reason, r.world.robot.round(6).tolist(), r.world.obj_pos.round(6).tolist()))
+            runs.append((outs, dict(node.stats), neg[: len(neg)], reqs))
+        (outs_a, stats_a, neg_a, reqs_a), (outs_b, stats_b, neg_b, reqs_b) = runs
+        assert outs_a == outs_b and stats_a == stats_b and reqs_a == reqs_b
+        assert stats_a["episodes"] == len(seeds) and stats_a["negatives"] >= 1 and reqs_a
+        for k in neg_a.keys():
+            assert torch.equal(neg_a[k], neg_b[k]), k

@@ -532,8 +532,8 @@ def test_mixed_batches_follow_the_shares_and_flag_negatives(tmp_path):
         return td
 
     trainer.buffers["task"].extend(rows(50, 0))
-    only = trainer._task_batch()  # a single source is sampled as is
-    assert len(only) == 100 and "negative" not in only.keys()
+    only = trainer._task_batch()  # a single source gives the whole batch
+    assert len(only) == 100 and not only["negative"].any() and set(only[keys.TASK].tolist()) == {0}
     trainer.buffers["explore_task"].extend(rows(50, 1))
     trainer.buffers["neg"].extend(rows(50, 2, negative=True))
     batch = trainer._task_batch()
@@ -585,3 +585,52 @@ def test_fit_motion_offline_compares_obstacle_settings(tmp_path):
     for name, w in run_policy.task_policy.state_dict().items():  # π_hi is the run's, untouched
         assert torch.equal(w, policy.task_policy.state_dict()[name]) and torch.equal(w, same.task_policy.state_dict()[name])
     assert not torch.equal(run_policy.motion_policy.nets[0][0].weight, same.motion_policy.nets[0][0].weight)
+
+
+def test_storage_sampler_draws_stored_rows_and_follows_a_reloaded_storage(tmp_path):
+    """The training step's sampler reads rows of the TorchRL buffer as they are stored
+    (uniformly, with replacement), only the keys asked for, and a storage loaded anew."""
+    from tamprl.data import buffers as B
+    from tamprl.data.sampling import StorageSampler
+
+    buf = B.make_buffer(1000)
+    n = 300
+    buf.extend(TensorDict({keys.OBSERVATION: torch.arange(n, dtype=torch.float32)[:, None].repeat(1, 8),
+                           keys.TASK: torch.arange(n) % 3, keys.LIDAR: torch.zeros(n, 39)}, [n]))
+    sampler = StorageSampler(buf, (keys.OBSERVATION, keys.TASK, "negative"))
+    torch.manual_seed(0)
+    batch = sampler.sample(20_000)
+    assert set(batch.keys()) == {keys.OBSERVATION, keys.TASK}  # no lidar; no "negative" stored
+    row = batch[keys.OBSERVATION][:, 0].long()
+    assert torch.equal(batch[keys.OBSERVATION], row[:, None].float().repeat(1, 8)) and torch.equal(batch[keys.TASK], row % 3)
+    counts = torch.bincount(row, minlength=n)
+    assert counts.min() > 0 and int(row.max()) < n and counts.float().std() / counts.float().mean() < 0.2
+    B.save_buffer(buf, tmp_path / "b")
+    buf2 = B.load_buffer(tmp_path / "b", 1000)
+    sampler2 = StorageSampler(buf2, (keys.OBSERVATION,))
+    assert sampler2.sample(10)[keys.OBSERVATION].shape == (10, 8)
+    buf2.loads(tmp_path / "b")  # a storage loaded in place of the one the views were made on
+    more = TensorDict({keys.OBSERVATION: torch.full((5, 8), -1.0), keys.TASK: torch.zeros(5, dtype=torch.int64),
+                       keys.LIDAR: torch.zeros(5, 39)}, [5])
+    buf2.extend(more)
+    assert len(buf2) == n + 5 and (sampler2.sample(20_000)[keys.OBSERVATION] == -1).any()
+
+
+def test_fit_updates_the_average_as_averaged_model_does(tmp_path):
+    """Trainer._update_ema (tensor lists built once) against AveragedModel's own update."""
+    import copy
+
+    recipe = load_recipe("recipes/smoke.yaml", ["train.batch_size=64", "train.ema_decay=0.99"])
+    trainer = Trainer(recipe, tmp_path / "run", progress=False, verbose=False)
+    reference = copy.deepcopy(trainer.ema)
+    for _ in range(30):
+        with torch.no_grad():
+            for p in trainer.policy.parameters():
+                p.add_(torch.randn_like(p) * 0.1)
+        trainer._update_ema()
+        reference.update_parameters(trainer.policy)
+    assert int(trainer.ema.n_averaged) == int(reference.n_averaged) == 30
+    ours, theirs = trainer.ema.state_dict(), reference.state_dict()
+    assert all(torch.equal(ours[k], theirs[k]) for k in theirs)
+    name, param = next(iter(trainer.policy.named_parameters()))
+    assert not torch.equal(ours["module." + name], param)  # an average, not a copy

@@ -1,9 +1,11 @@
 """Benchmark the exploration node's monitored rollouts: the policy in NumPy against torch.
 
-Runs the same monitored episodes (sampled problems, the node's own seed) three times
+Runs the same monitored episodes (sampled problems, the node's own seed) four times
 from a checkpoint: through the torch modules (the reference), with π_lo in NumPy for
-one state (``tamprl.domains.pickplace2d.motion_numpy``), and with π_hi in NumPy as well
-(``task_numpy``: what the node runs). The monitor and MuJoCo are the same in all. The
+one state (``tamprl.domains.pickplace2d.motion_numpy``), with π_hi in NumPy as well
+(``task_numpy``), and with both stepping the env by ``env.advance`` instead of
+``env.step`` (no TensorDicts: what the node runs). The monitor and MuJoCo are the same
+in all. The
 table gives medians over repeats; the ratio is torch's time a step over each mode's.
 
     python tools/bench_exploration.py --checkpoint assets/checkpoints/pickplace2d-5obj-task.pt --episodes 10 --repeats 3
@@ -40,12 +42,13 @@ def main() -> None:
     weights = WeightStore()
     weights.publish(policy.state_dict())
 
-    modes = {"torch": (False, False), "numpy π_lo": (True, False), "numpy π_lo+π_hi": (True, True)}
+    modes = {"torch": (False, False, False), "numpy π_lo": (True, False, False),
+             "numpy π_lo+π_hi": (True, True, False), "+ env.advance": (True, True, True)}
 
-    def run(numpy_motion: bool, numpy_task: bool) -> tuple[float, int]:
+    def run(numpy_motion: bool, numpy_task: bool, numpy_env: bool) -> tuple[float, int]:
         """Seconds and control steps for the episodes, from the same node seed."""
         node = ExplorationNode(recipe, PriorityQueue(), B.make_buffer(100_000), weights, seed=0)
-        node.numpy_motion, node.numpy_task = numpy_motion, numpy_task
+        node.numpy_motion, node.numpy_task, node.numpy_env = numpy_motion, numpy_task, numpy_env
         steps, t = 0, time.perf_counter()
         for _ in range(args.episodes):
             node.step()

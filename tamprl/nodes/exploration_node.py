@@ -78,6 +78,7 @@ class ExplorationNode:
         # torch modules (the reference in tools/bench_exploration.py)
         self.numpy_motion = True
         self.numpy_task = True
+        self.numpy_env = True  # with both: step with env.advance, not env.step (the same step)
         self.stats = {"episodes": 0, "successes": 0, "negatives": 0, "requests": 0, "dropped": 0, "abandoned": 0,
                       PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0, COLLISION: 0,
                       RECOVERY: 0, STALLED: 0}
@@ -149,6 +150,9 @@ class ExplorationNode:
         fast_task = NumpyTaskStep(task_policy, env.n_objects) if self.numpy_task else None  # likewise
         started = None  # the action ``motion`` was last started for
         td = env.reset_problem(problem)
+        numpy_loop = self.numpy_env and motion is not None and fast_task is not None
+        if numpy_loop:  # plain tensors, stepped with env.advance: TensorDicts are most of env.step's time
+            td = {k: td[k] for k in (keys.OBSERVATION, keys.LIDAR, keys.GOAL)}
         negatives: list[TensorDict] = []
         requests: list[tuple[str, World]] = []
         mistakes: set[tuple[int, str, str]] = set()  # (segment, reason, action): one row each
@@ -249,19 +253,25 @@ class ExplorationNode:
                 if stuck >= cfg.stuck_steps:
                     break
             task, params = features.label(current)
-            td.set(keys.TASK, torch.tensor(task))
-            td.set(keys.TASK_PARAMS, torch.tensor(params))
             if motion is not None:  # π_lo through the attention, for ``current``
                 if started != current:  # the action and the goal are fixed until ``current`` changes
                     motion.start(task, params, td[keys.GOAL].numpy())
                     started = current
-                action = motion.controls(td[keys.OBSERVATION].numpy(), td[keys.LIDAR].numpy())
-                td.set(keys.ACTION, torch.from_numpy(action.astype(np.float32)))
+                action = motion.controls(td[keys.OBSERVATION].numpy(), td[keys.LIDAR].numpy()).astype(np.float32)
+            if numpy_loop:
+                obs, lidar, success, _ = env.advance(action)
+                td = {keys.OBSERVATION: torch.from_numpy(obs), keys.LIDAR: torch.from_numpy(lidar),
+                      keys.GOAL: td[keys.GOAL]}
             else:
-                td = policy.motion_policy(policy.attention(td))
-            td = env.step(td)["next"]
-            if bool(td[keys.SUCCESS]):
-                success = True
+                td.set(keys.TASK, torch.tensor(task))
+                td.set(keys.TASK_PARAMS, torch.tensor(params))
+                if motion is not None:
+                    td.set(keys.ACTION, torch.from_numpy(action))
+                else:
+                    td = policy.motion_policy(policy.attention(td))
+                td = env.step(td)["next"]
+                success = bool(td[keys.SUCCESS])
+            if success:
                 break
         if not success and not stalled and not (collided and cfg.push_ends_rollout):
             request(UNFINISHED, trusted)

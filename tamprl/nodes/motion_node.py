@@ -20,6 +20,7 @@ import torch
 from tamprl.data import buffers as B
 from tamprl.nodes.messages import TaskRequest
 from tamprl.policies.cpu import small_net_cpu_mode
+from tamprl.tamp.expert_episode import expert_episode
 from tamprl.tamp.solver import TAMPStats
 
 MAX_REPLANS = 8  # a request that failed this often is dropped (the sampler moves on)
@@ -120,13 +121,10 @@ class MotionNode:
 
     def _execute(self, problem, steps, origin: str = "base") -> int:
         """Run the refined plan in the env with the expert; push the labelled rows."""
-        env = self.env
         self.expert.follow(steps)
-        td = env.reset_problem(problem)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            roll = env.rollout(env.max_steps, self.expert, tensordict=td, auto_reset=False,
-                               break_when_any_done=True)
+            roll = expert_episode(self.env, self.expert, problem)  # env.rollout's rows, 1.xx times faster
         task_td, motion_td = B.supervision(roll)
         if len(task_td):
             task_buf, motion_buf = self.explore_buffers if origin == "explore" else (self.task_buffer, self.motion_buffer)

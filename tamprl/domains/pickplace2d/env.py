@@ -173,8 +173,12 @@ class PickPlace2DEnv(EnvBase):
         self._reach = self._reach_distance()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        a = tensordict[keys.ACTION].detach().cpu().numpy().astype(np.float64)
-        self.sim.step(np.clip(a, -1.0, 1.0) * ACTION_SCALE)
+        reward, obj_pos, dists = self._advance(tensordict[keys.ACTION].detach().cpu().numpy())
+        return self._observe(reward, obj_pos, dists)
+
+    def _advance(self, action: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """One control step: (reward, object positions, goal distances)."""
+        self.sim.step(np.clip(action.astype(np.float64), -1.0, 1.0) * ACTION_SCALE)
         self._steps += 1
         obj_pos = self.sim.object_positions()
         dists = self._goal_distances(obj_pos)
@@ -187,7 +191,18 @@ class PickPlace2DEnv(EnvBase):
             self._reach = reach
             if _succeeded(dists):
                 reward += SUCCESS_BONUS
-        return self._observe(reward, obj_pos, dists)
+        return reward, obj_pos, dists
+
+    def advance(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, bool]:
+        """``step`` without TensorDicts, for loops that run one state at a time in NumPy
+        (a motion node's plan execution, the exploration node): the next observation
+        and lidar (float32, as ``step`` gives them), success, and done (success, or the
+        step limit). ``env.step`` spends most of a 5-object step building, checking and
+        copying TensorDicts (``tools/bench_expert_episode.py``); this is the same step."""
+        _, obj_pos, dists = self._advance(np.asarray(action, dtype=np.float32))
+        success = _succeeded(dists)
+        obs = self.observation_vector(obj_pos)
+        return obs, self.sim.lidar().astype(np.float32), success, success or self._steps >= self.max_steps
 
     # -- helpers --
     def _goal_distances(self, obj_pos: np.ndarray | None = None) -> np.ndarray:
