@@ -144,24 +144,45 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
         from tamprl.domains.pickplace2d.policy_numpy import NumpyHierarchicalPolicy
 
         policy = NumpyHierarchicalPolicy(policy, n_objects)
+    # Without pixels or a failure analysis (which reads the rollout's frames) the NumPy
+    # policy steps the env by env.advance: the same episode without TensorDicts.
+    light = numpy and hasattr(policy, "act") and not pixels and on_failure is None
     env = PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, goal_sizes=goal_sizes,
                          targets=targets)
     succ, reduced, lengths = 0, [], []
     for i in tqdm(range(episodes), desc="eval", leave=False, disable=not progress):
         td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed + i])))
         d0 = env.initial_distance()
-        roll = env.rollout(env.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
-        ok = bool(roll["next", keys.SUCCESS].any())
+        if light:
+            ok, xy = _advance_episode(env, policy, td)
+            steps = len(xy)
+        else:
+            roll = env.rollout(env.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
+            ok, steps = bool(roll["next", keys.SUCCESS].any()), roll.shape[0]
+            xy = roll["next", keys.OBSERVATION][:, :2].numpy()
         succ += ok
         if not ok and on_failure is not None:
             on_failure(roll, env.problem)
         reduced.append(100.0 * (d0 - env._goal_distance()) / max(d0, 1e-9))
         if ok:
-            lengths.append(roll.shape[0])
+            lengths.append(steps)
         if run_log is not None and i < log_rollouts:
-            xy = roll["next", keys.OBSERVATION][:, :2].numpy()
-            run_log.log_rollout("evaluator", seed + i, ok, roll.shape[0], xy, weights_version)
+            run_log.log_rollout("evaluator", seed + i, ok, steps, xy, weights_version)
     return EvalResult(succ / episodes, float(np.mean(reduced)), float(np.mean(lengths)) if lengths else float("nan"), episodes)
+
+
+def _advance_episode(env: PickPlace2DEnv, policy, td) -> tuple[bool, np.ndarray]:
+    """One episode of a NumPy policy (``act``) from the reset ``td``, stepped by
+    ``env.advance``: success and the robot's x, y after each step (``env.rollout``'s
+    ``("next", observation)[:, :2]``)."""
+    obs, lidar, goal = (td[k].numpy() for k in (keys.OBSERVATION, keys.LIDAR, keys.GOAL))
+    xy, ok = [], False
+    for _ in range(env.max_steps):
+        obs, lidar, ok, done = env.advance(policy.act(obs, lidar, goal)[0])
+        xy.append(obs[:2])
+        if done:
+            break
+    return ok, np.array(xy, dtype=np.float32).reshape(-1, 2)
 
 
 def _with_legacy_defaults(recipe: dict) -> dict:

@@ -485,6 +485,10 @@ def test_numpy_policy_follows_the_torch_policy_and_evaluates_alike():
         outcomes.append((res.success_rate, res.mean_length, failed, res.distance_reduced))
     assert outcomes[0][:3] == outcomes[1][:3] and outcomes[0][2] == [(2_000_009, 800)]
     assert outcomes[0][3] == pytest.approx(outcomes[1][3], abs=1e-3)  # float32 sums
+    # with no failure analysis to feed, the NumPy policy steps the env by env.advance: the same episodes
+    light = evaluate(policy, 5, 6, seed=2_000_004)
+    assert (light.success_rate, light.mean_length, light.distance_reduced) == (
+        outcomes[0][0], outcomes[0][1], outcomes[0][3])
 
 
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):

@@ -1,11 +1,12 @@
 """Benchmark evaluation's rollouts: the hierarchical policy in NumPy against torch.
 
-Evaluates a checkpoint on the same seeded held-out problems twice per repeat: through
-the policy's torch modules (the reference) and as the NumPy snapshot ``evaluate`` runs
-by default (``tamprl.domains.pickplace2d.policy_numpy``). The environment and MuJoCo
-are the same in both. The table gives medians over repeats, the success rate each way
-(they agree: the snapshot computes the same function) and the ratio, torch's time a
-step over NumPy's.
+Evaluates a checkpoint on the same seeded held-out problems three times per repeat:
+through the policy's torch modules (the reference), as the NumPy snapshot
+(``tamprl.domains.pickplace2d.policy_numpy``) in ``env.rollout`` (what a failure
+analysis gets), and as the snapshot stepping the env by ``env.advance`` (what
+``evaluate`` runs by default). MuJoCo is the same in all. The table gives medians over
+repeats, the success rate each way (they agree: the snapshot computes the same
+function) and the ratio, torch's time a step over each mode's.
 
     python tools/bench_eval.py --checkpoint assets/checkpoints/pickplace2d-5obj-task.pt --episodes 10 --repeats 3
 """
@@ -35,40 +36,43 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     import torch
 
+    from tamprl.domains.pickplace2d.env import STEPS_PER_OBJECT
     from tamprl.train import evaluate, load_policy
 
     torch.set_num_threads(1)
     policy, recipe = load_policy(args.checkpoint)
     n = recipe.objects
-    modes = {"torch": False, "numpy": True}
+    # (numpy, through env.rollout): a failure callback keeps evaluate on env.rollout
+    modes = {"torch": (False, True), "numpy": (True, True), "numpy+advance": (True, False)}
     rows = {m: [] for m in modes}
     for _ in range(args.repeats):
-        for m, numpy in modes.items():
+        for m, (numpy, rollout) in modes.items():
             steps = []
 
             def count(roll, problem, steps=steps):  # failed episodes' lengths; successes come from the result
                 steps.append(roll.shape[0])
 
             t = time.perf_counter()
-            res = evaluate(policy, n, args.episodes, args.seed, on_failure=count, numpy=numpy)
+            res = evaluate(policy, n, args.episodes, args.seed, on_failure=count if rollout else None, numpy=numpy)
             wall = time.perf_counter() - t
             ok = round(res.success_rate * args.episodes)
-            total = sum(steps) + (ok * res.mean_length if ok else 0)
+            failed = sum(steps) if rollout else (args.episodes - ok) * STEPS_PER_OBJECT * n  # a failure runs to the step limit
+            total = failed + (ok * res.mean_length if ok else 0)
             rows[m].append((wall, round(total), res.success_rate))
     med = {m: (statistics.median(w for w, _, _ in r), statistics.median(s for _, s, _ in r), r[0][2])
            for m, r in rows.items()}
     per_step = {m: 1000 * w / max(s, 1) for m, (w, s, _) in med.items()}
     print(f"# evaluation, {n} objects, {args.episodes} episodes from seed {args.seed} x {args.repeats} repeats, "
           f"checkpoint {args.checkpoint}")
-    print(f"{'policy':<8}{'episodes':>9}{'steps':>8}{'success':>9}{'s':>8}{'ms/episode':>12}{'ms/step':>9}{'vs torch':>10}")
+    print(f"{'policy':<14}{'episodes':>9}{'steps':>8}{'success':>9}{'s':>8}{'ms/episode':>12}{'ms/step':>9}{'vs torch':>10}")
     for m in modes:
         w, s, succ = med[m]
-        print(f"{m:<8}{args.episodes:>9}{s:>8}{100 * succ:>8.1f}%{w:>8.2f}{1000 * w / args.episodes:>12.1f}"
+        print(f"{m:<14}{args.episodes:>9}{s:>8}{100 * succ:>8.1f}%{w:>8.2f}{1000 * w / args.episodes:>12.1f}"
               f"{per_step[m]:>9.3f}{per_step['torch'] / per_step[m]:>9.2f}x")
     if args.json:
         print(json.dumps({"objects": n, "episodes": args.episodes, "repeats": args.repeats, "ms_per_step": per_step,
                           "steps": {m: med[m][1] for m in modes}, "success_rate": {m: med[m][2] for m in modes},
-                          "speedup_per_step": per_step["torch"] / per_step["numpy"]}))
+                          "speedup_per_step": {m: per_step["torch"] / per_step[m] for m in modes}}))
 
 
 if __name__ == "__main__":

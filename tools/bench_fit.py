@@ -48,8 +48,10 @@ def main() -> None:
         raise SystemExit(f"{src}: no {CHECKPOINT} (pass a run folder that has one and its buffers/)")
     recipe = load_recipe(args.recipe) if args.recipe else load_policy(src / CHECKPOINT)[1]
     with tempfile.TemporaryDirectory() as tmp:
-        run = Path(tmp) / "run"  # a copy: resuming writes logs into the folder
-        shutil.copytree(src, run)
+        run = Path(tmp) / "run"  # resuming writes logs into the folder: the checkpoint copied, the buffers linked
+        run.mkdir()
+        shutil.copy2(src / CHECKPOINT, run / CHECKPOINT)
+        (run / "buffers").symlink_to((src / "buffers").resolve())
         trainer = Trainer(recipe, run, progress=False, verbose=False)
         sizes = {name: len(b) for name, b in trainer.buffers.items()}
         tamprl_mixed, tamprl_ema = Trainer._mixed, Trainer._update_ema

@@ -90,7 +90,10 @@ def step_ms(checkpoint: str, flush: bool, fused: bool, steps: int, batch: int) -
     torch.set_flush_denormal(False)  # load the weights as saved
     policy, recipe, task_opt, motion_opt = training_state(checkpoint, fused)
     torch.set_flush_denormal(flush)
-    task_loss, motion_loss = TaskImitationLoss(policy.task_policy), MotionImitationLoss(policy.motion_policy)
+    # as Trainer: with obstacle slots (policy.obstacles) the loss recomputes the attention from the rows
+    recompute = policy.attention if recipe.policy.obstacles else None
+    task_loss = TaskImitationLoss(policy.task_policy)
+    motion_loss = MotionImitationLoss(policy.motion_policy, attention=recompute)
     td = random_batch(recipe.objects, batch, torch.Generator().manual_seed(0))
     policy.train()
     t0 = time.perf_counter()

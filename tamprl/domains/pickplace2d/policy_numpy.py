@@ -33,21 +33,26 @@ class NumpyHierarchicalPolicy(TensorDictModuleBase):
         self.motion = NumpyMotionStep(policy, n_objects)
         self._started = None  # (task, params, goal bytes) the motion step was started for
 
-    @torch.no_grad()
-    def forward(self, td):
-        if td.batch_dims:
-            return self.policy(td)
-        obs, goal = td.get(keys.OBSERVATION).numpy(), td.get(keys.GOAL).numpy()
+    def act(self, obs: np.ndarray, lidar: np.ndarray, goal: np.ndarray):
+        """(action float32, task, params, logits) for one state: what ``forward`` writes,
+        for loops that step the env in NumPy (``evaluate``'s, with ``env.advance``)."""
         logits = self.task.logits(obs, goal)
         task, params = self.task.choose(obs, goal, logits)
         started = (task, tuple(params), goal.tobytes())
         if started != self._started:  # the goal and the target stay fixed while the action does
             self.motion.start(task, params, goal)
             self._started = started
-        action = self.motion.controls(obs, td.get(keys.LIDAR).numpy())
+        return self.motion.controls(obs, lidar).astype(np.float32), task, params, logits
+
+    @torch.no_grad()
+    def forward(self, td):
+        if td.batch_dims:
+            return self.policy(td)
+        action, task, params, logits = self.act(td.get(keys.OBSERVATION).numpy(), td.get(keys.LIDAR).numpy(),
+                                                td.get(keys.GOAL).numpy())
         td.set(keys.TASK, torch.tensor(task))
         td.set(keys.TASK_PARAMS, torch.tensor(params))
         td.set(keys.TASK_LOGITS, torch.from_numpy(logits))
         td.set(keys.ATTENTION, torch.from_numpy(self.motion.last_attention.copy()))
-        td.set(keys.ACTION, torch.from_numpy(action.astype(np.float32)))
+        td.set(keys.ACTION, torch.from_numpy(action))
         return td
