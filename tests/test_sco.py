@@ -136,3 +136,77 @@ def test_warm_start_from_solution_converges_immediately():
 def test_unknown_qp_backend_is_a_clear_error():
     with pytest.raises(Exception, match="nope"):
         SCOSolver(SCOConfig(qp_solver="nope", qp_fallback=None)).solve(problem())
+
+
+def _same_csc(a, b) -> bool:
+    if a is None or b is None:
+        return a is b
+    return (a.shape == b.shape and np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
+            and np.array_equal(a.data, b.data) and a.indices.dtype == b.indices.dtype)
+
+
+def test_reused_qp_structure_gives_the_reference_qps_and_steps():
+    """With the Jacobian indices and QP sparsity built once per problem (qp_layout.py),
+    SCO hands the backend the very matrices the per-iteration COO build gives, and so
+    takes the same steps: on a 2-object problem's six refinements (walls, clearances,
+    step limits, a grasp's equalities), QP for QP and trajectory for trajectory."""
+    from tamprl.domains.pickplace2d.domain import PickPlace2DDomain
+    from tamprl.domains.pickplace2d.world import sample_problem
+
+    domain = PickPlace2DDomain()
+    fast = SCOSolver(SCOConfig(), capture_qps=True)
+    ref = SCOSolver(SCOConfig(reuse_structure=False), capture_qps=True)
+    prob = sample_problem(2, 3)
+    world, qps = prob.world, 0
+    for o, t in sorted(prob.goal.items()):
+        for action in (f"(moveto-and-grasp {o})", f"(transfer {o} {t})", f"(place-and-retreat {o} {t})"):
+            p = domain.motion_problem(world, action)
+            a, b = ref.solve(p), fast.solve(p)
+            assert a.success and b.success, action
+            assert np.array_equal(a.traj, b.traj) and (a.iterations, a.qp_solves) == (b.iterations, b.qp_solves)
+            assert len(a.qps) == len(b.qps) > 0
+            for qa, qb in zip(a.qps, b.qps):
+                P, q, G, h, A, bb, lb, ub = qa
+                P2, q2, G2, h2, A2, bb2, lb2, ub2 = qb
+                assert _same_csc(P, P2) and _same_csc(G, G2) and _same_csc(A, A2)
+                for x, y in ((q, q2), (h, h2), (bb, bb2), (lb, lb2), (ub, ub2)):
+                    assert (x is None and y is None) or np.array_equal(x, y)
+                qps += 1
+            world = domain.apply(world, action, b.traj)
+    assert qps >= 12
+
+
+def test_repeated_jacobian_entries_fall_back_to_scipy_conversion():
+    """Two entries at one position are summed by scipy's COO conversion; the direct CSC
+    build cannot represent that, so the layout says so and SCO takes the reference path."""
+    from tamprl.motion.qp_layout import QPLayout, RowLayout
+
+    rows, cols = np.array([0, 1, 0]), np.array([2, 0, 2])
+    layout = QPLayout()
+    layout.set(RowLayout(rows, cols, 2), RowLayout(np.array([0]), np.array([1]), 1), 3)
+    assert not layout.direct
+    layout.set(RowLayout(rows[:2], cols[:2], 2), RowLayout(np.array([0]), np.array([1]), 1), 3)
+    assert layout.direct
+    A = layout.equality_matrix(np.array([5.0, 7.0]), 3, 5)  # ns = 2 * 2 eq slacks + 1 ineq slack
+    import scipy.sparse as sp
+
+    expect = sp.csc_matrix((np.array([5.0, 7.0, -1, -1, 1, 1]), (np.array([0, 1, 0, 1, 0, 1]),
+                                                                 np.array([2, 0, 3, 4, 5, 6]))), shape=(2, 8))
+    assert _same_csc(A, expect)
+
+
+def test_a_block_whose_row_count_changes_is_a_clear_error():
+    """The reused layout assumes each block's rows are fixed; one that is not says so."""
+    calls = []
+
+    def shifty(poses):
+        calls.append(1)
+        m = 1 if len(calls) == 1 else 2
+        return np.full((len(poses), m), 0.5), np.ones((len(poses), m, poses.shape[1])), [("x",)] * m
+
+    p = problem()
+    p.blocks.append(ConstraintBlock("shifty", ("x",), "eq", shifty, np.array([T - 1]), np.array([0.0])))
+    with pytest.raises(ValueError, match="must not depend on the trajectory"):
+        SCOSolver().solve(p)
+    calls.clear()
+    assert not SCOSolver(SCOConfig(reuse_structure=False)).solve(p).success  # the reference path copes

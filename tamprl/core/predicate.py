@@ -16,7 +16,8 @@ import numpy as np
 # expr(world, args) -> fn(poses (S, d)) -> (values (S, m), jacobian (S, m, d), labels (m,))
 # Inequalities are satisfied when value <= 0, equalities when value == 0. ``labels``
 # name the predicate instance each column belongs to (e.g. the obstacle), so a failed
-# refinement can say what was violated.
+# refinement can say what was violated. ``m`` must not depend on the poses: SCO reuses a
+# problem's Jacobian layout across its iterations (motion/qp_layout.py).
 ConstraintFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, list[tuple[str, ...]]]]
 
 

@@ -31,6 +31,10 @@ class SCOConfig:
     max_trust_box: float = 2.0
     qp_solver: str = DEFAULT_QP_SOLVER
     qp_fallback: str | None = DEFAULT_QP_FALLBACK
+    # Build a problem's Jacobian indices and QP sparsity once and reuse them at every
+    # iteration (motion/qp_layout.py); False rebuilds them each time, the reference
+    # tools/bench_sco.py times it against. Both give the same matrices.
+    reuse_structure: bool = True
     # Inequality rows further than this from violation are left out of the QP (they
     # cannot become active inside the trust region unless it is this large).
     inactive_margin: float = 0.6

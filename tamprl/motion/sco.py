@@ -17,6 +17,7 @@ import scipy.sparse as sp
 
 from tamprl.core.predicate import ConstraintBlock, Violation
 from tamprl.motion.config import SCOConfig
+from tamprl.motion.qp_layout import QPLayout, RowLayout
 
 
 class QPFailure(RuntimeError):
@@ -121,8 +122,13 @@ class SCOSolver:
         self._ops: dict[tuple[int, int], tuple[sp.csr_matrix, sp.csc_matrix]] = {}
 
     # -- constraint evaluation (vectorized over samples; loops only over blocks) --
-    def _linearize(self, blocks: list[ConstraintBlock], traj: np.ndarray, max_step=None) -> _Linearization:
+    def _linearize(self, blocks: list[ConstraintBlock], traj: np.ndarray, max_step=None,
+                   layout: QPLayout | None = None) -> _Linearization:
+        """Values and Jacobian entries of every block at ``traj``. With a ``layout``
+        already filled, the entries' rows and columns come from it (they depend on the
+        blocks, not on ``traj``); an empty one is filled here."""
         T, d = traj.shape
+        index = layout is None or not layout.ready  # build rows/cols this time
         parts = {"eq": ([], [], [], [], []), "ineq": ([], [], [], [], [])}
         offsets = {"eq": 0, "ineq": 0}
         if max_step is not None:
@@ -130,13 +136,13 @@ class SCOSolver:
             diff = (traj[1:] - traj[:-1]).ravel()
             lim = np.tile(max_step, T - 1)
             m = len(diff)
-            rows = np.arange(2 * m)
-            idx = np.arange(m)
-            cols = np.concatenate([idx, idx + d, idx, idx + d])
             vlist, rlist, clist, dlist, meta = parts["ineq"]
+            if index:
+                rows = np.arange(2 * m)
+                idx = np.arange(m)
+                rlist.append(np.concatenate([rows[:m], rows[:m], rows[m:], rows[m:]]))
+                clist.append(np.concatenate([idx, idx + d, idx, idx + d]))
             vlist.append(np.concatenate([diff - lim, -diff - lim]))
-            rlist.append(np.concatenate([rows[:m], rows[:m], rows[m:], rows[m:]]))
-            clist.append(cols)
             dlist.append(np.concatenate([-np.ones(m), np.ones(m), np.ones(m), -np.ones(m)]))
             meta.append((-1, [("step-limit",)] * (2 * d), np.repeat(np.arange(T - 1), d), 2 * (T - 1), d))
             offsets["ineq"] = 2 * m
@@ -144,31 +150,45 @@ class SCOSolver:
             vals, jac, labels = block.fn(block.sample_poses(traj))
             S, m = vals.shape
             vlist, rlist, clist, dlist, meta = parts[block.kind]
-            base = offsets[block.kind]
-            row_ids = base + np.arange(S * m).reshape(S, m)
             a = block.alphas[:, None, None]
-            t0 = block.times[:, None, None] * d + np.arange(d)[None, None, :]
-            rr = np.broadcast_to(row_ids[:, :, None], (S, m, d))
-            rlist.append(rr.ravel())
-            clist.append(np.broadcast_to(t0, (S, m, d)).ravel())
             dlist.append(((1.0 - a) * jac).ravel())
             between = block.alphas > 0
+            if index:
+                row_ids = offsets[block.kind] + np.arange(S * m).reshape(S, m)
+                t0 = block.times[:, None, None] * d + np.arange(d)[None, None, :]
+                rr = np.broadcast_to(row_ids[:, :, None], (S, m, d))
+                rlist.append(rr.ravel())
+                clist.append(np.broadcast_to(t0, (S, m, d)).ravel())
             if between.any():
                 jb = jac[between] * block.alphas[between][:, None, None]
-                rlist.append(rr[between].ravel())
-                clist.append(np.broadcast_to(t0[between] + d, jb.shape).ravel())
+                if index:
+                    rlist.append(rr[between].ravel())
+                    clist.append(np.broadcast_to(t0[between] + d, jb.shape).ravel())
                 dlist.append(jb.ravel())
             vlist.append(vals.ravel())
             meta.append((bi, labels, block.times, S, m))
             offsets[block.kind] += S * m
         out = {}
         for kind, (vlist, rlist, clist, dlist, meta) in parts.items():
+            if index:
+                ints = np.zeros(0, np.int64)
+                lay = RowLayout(np.concatenate(rlist) if rlist else ints, np.concatenate(clist) if clist else ints,
+                                offsets[kind])
+            else:
+                lay = getattr(layout, kind)
+                if offsets[kind] != lay.n_rows or sum(map(len, dlist)) != len(lay.rows):
+                    raise ValueError(
+                        f"the {kind} constraint blocks gave {offsets[kind]} rows here and {lay.n_rows} at the "
+                        "first linearization: a block's column count must not depend on the trajectory "
+                        "(or set SCOConfig(reuse_structure=False))")
             if offsets[kind]:
-                out[kind] = _Rows(np.concatenate(vlist), np.concatenate(rlist), np.concatenate(clist),
-                                  np.concatenate(dlist), meta)
+                out[kind] = _Rows(np.concatenate(vlist), lay.rows, lay.cols, np.concatenate(dlist), meta)
             else:
                 e = np.zeros(0)
-                out[kind] = _Rows(e, e.astype(np.int64), e.astype(np.int64), e, meta)
+                out[kind] = _Rows(e, lay.rows, lay.cols, e, meta)
+            out[kind + "_layout"] = lay
+        if index and layout is not None:
+            layout.set(out["eq_layout"], out["ineq_layout"], T * d)
         return _Linearization(out["eq"], out["ineq"])
 
     def _violations(self, blocks, lin: _Linearization, tol: float) -> list[Violation]:
@@ -240,6 +260,8 @@ class SCOSolver:
             return g
 
         hess_coo = ((2.0 * (w_smooth + w_dev)) * LtL).tocoo()
+        hess = hess_coo.tocsc()  # canonical, for QPLayout.hessian
+        layout = QPLayout() if cfg.reuse_structure else None
         fixed = np.zeros(n, bool) if problem.fixed is None else np.asarray(problem.fixed, bool).ravel()
         lower = np.full(n, -np.inf) if problem.lower is None else np.asarray(problem.lower, float).ravel()
         upper = np.full(n, np.inf) if problem.upper is None else np.asarray(problem.upper, float).ravel()
@@ -250,7 +272,8 @@ class SCOSolver:
         blocks = problem.blocks
         if fixed[:d].all():  # a fixed start: forgive what it already violates (ConstraintBlock.forgiving_start)
             blocks = [b.forgiving_start(z[0]) for b in blocks]
-        lin = self._linearize(blocks, flat.reshape(T, d), problem.max_step)
+        lin = self._linearize(blocks, flat.reshape(T, d), problem.max_step, layout)
+        direct = layout is not None and layout.direct
         iterations = qp_solves = qp_fallbacks = 0
         message = ""
         qps = []
@@ -263,30 +286,36 @@ class SCOSolver:
                 he, gi = lin.eq.val, lin.ineq.val[keep]
                 ne, ni = len(he), len(gi)
                 ns = 2 * ne + ni
-                P = self._hessian(hess_coo, n, ns)
+                P = layout.hessian(hess, n, ns) if direct else self._hessian(hess_coo, n, ns)
                 q = np.concatenate([grad(flat), np.full(ns, mu)])
                 A = b = G = h = None
                 if ne:
                     # J_e d - s+ + s- = -h
-                    r = np.arange(ne)
-                    A = _csc(
-                        np.concatenate([lin.eq.rows, r, r]),
-                        np.concatenate([lin.eq.cols, n + r, n + ne + r]),
-                        np.concatenate([lin.eq.data, -np.ones(ne), np.ones(ne)]),
-                        (ne, n + ns),
-                    )
+                    if direct:
+                        A = layout.equality_matrix(lin.eq.data, n, ns)
+                    else:
+                        r = np.arange(ne)
+                        A = _csc(
+                            np.concatenate([lin.eq.rows, r, r]),
+                            np.concatenate([lin.eq.cols, n + r, n + ne + r]),
+                            np.concatenate([lin.eq.data, -np.ones(ne), np.ones(ne)]),
+                            (ne, n + ns),
+                        )
                     b = -he
                 if ni:
                     # J_i d - s <= -g, over the rows kept
                     new_row = np.cumsum(keep) - 1
                     sel = keep[lin.ineq.rows]
-                    r = np.arange(ni)
-                    G = _csc(
-                        np.concatenate([new_row[lin.ineq.rows[sel]], r]),
-                        np.concatenate([lin.ineq.cols[sel], n + 2 * ne + r]),
-                        np.concatenate([lin.ineq.data[sel], -np.ones(ni)]),
-                        (ni, n + ns),
-                    )
+                    if direct:
+                        G = layout.inequality_matrix(lin.ineq.data, keep, new_row, n, ne, ns)
+                    else:
+                        r = np.arange(ni)
+                        G = _csc(
+                            np.concatenate([new_row[lin.ineq.rows[sel]], r]),
+                            np.concatenate([lin.ineq.cols[sel], n + 2 * ne + r]),
+                            np.concatenate([lin.ineq.data[sel], -np.ones(ni)]),
+                            (ni, n + ns),
+                        )
                     h = -gi
                 ineq_kept = _Rows(gi, new_row[lin.ineq.rows[sel]], lin.ineq.cols[sel], lin.ineq.data[sel], []) if ni else None
                 accepted = converged = False
@@ -324,7 +353,7 @@ class SCOSolver:
                         converged = True
                         break
                     new_flat = flat + step
-                    new_lin = self._linearize(blocks, new_flat.reshape(T, d), problem.max_step)
+                    new_lin = self._linearize(blocks, new_flat.reshape(T, d), problem.max_step, layout)
                     new_merit = cost(new_flat) + mu * new_lin.violation()
                     if (merit - new_merit) / approx > cfg.improve_ratio:
                         flat, lin = new_flat, new_lin
