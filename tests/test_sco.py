@@ -178,7 +178,10 @@ def test_reused_qp_structure_gives_the_reference_qps_and_steps():
 
 def test_repeated_jacobian_entries_fall_back_to_scipy_conversion():
     """Two entries at one position are summed by scipy's COO conversion; the direct CSC
-    build cannot represent that, so the layout says so and SCO takes the reference path."""
+    build cannot represent that, so the layout is not ``direct`` (SCO then builds the
+    QP matrices through scipy). Without repeats, the direct A equals scipy's."""
+    import scipy.sparse as sp
+
     from tamprl.motion.qp_layout import QPLayout, RowLayout
 
     rows, cols = np.array([0, 1, 0]), np.array([2, 0, 2])
@@ -188,8 +191,6 @@ def test_repeated_jacobian_entries_fall_back_to_scipy_conversion():
     layout.set(RowLayout(rows[:2], cols[:2], 2), RowLayout(np.array([0]), np.array([1]), 1), 3)
     assert layout.direct
     A = layout.equality_matrix(np.array([5.0, 7.0]), 3, 5)  # ns = 2 * 2 eq slacks + 1 ineq slack
-    import scipy.sparse as sp
-
     expect = sp.csc_matrix((np.array([5.0, 7.0, -1, -1, 1, 1]), (np.array([0, 1, 0, 1, 0, 1]),
                                                                  np.array([2, 0, 3, 4, 5, 6]))), shape=(2, 8))
     assert _same_csc(A, expect)

@@ -3,8 +3,9 @@ iteration.
 
 Why: a problem's constraint blocks, horizon and step limit fix where every Jacobian
 entry sits; only the values change between linearizations. Rebuilding the row and
-column indices and letting scipy sort COO triplets into CSC at every iteration took
-about a fifth of a 5-object motion node's time (py-spy of a running node). Here the
+column indices and letting scipy sort COO triplets into CSC at every iteration was
+most of the 16% of a 5-object motion node's time that linearization spent outside the
+constraint functions, plus scipy's 8% (py-spy of a running node). Here the
 indices and the column-major order are computed at the first linearization, and the
 QP matrices are put together from them directly, in the canonical CSC form scipy's
 own conversion gives (sorted rows in each column, no duplicates), so every backend
@@ -31,12 +32,6 @@ def _column_major(rows: np.ndarray, cols: np.ndarray, n_rows: int, n_cols: int):
     return order, indptr
 
 
-def _csc(data, indices, indptr, shape) -> sp.csc_matrix:
-    # int32 indices, as scipy's own conversion leaves them for matrices this size: given
-    # int64 ones, the constructor scans their contents to downcast them, every time.
-    return sp.csc_matrix((data, indices, indptr), shape=shape)
-
-
 @dataclass
 class RowLayout:
     """Row and column of each Jacobian entry of one kind (``eq`` or ``ineq``)."""
@@ -53,6 +48,8 @@ class RowLayout:
         sorted_ = _column_major(self.rows, self.cols, self.n_rows, n)
         if sorted_ is None or max(n, len(self.rows), self.n_rows) + 2 * self.n_rows >= 2**31 - 1:
             return False
+        # int32 indices, as scipy's own conversion leaves them for matrices this size:
+        # given int64 ones, the CSC constructor scans their contents to downcast them.
         self.order, indptr = sorted_
         self.sorted_rows = self.rows[self.order].astype(np.int32)
         self.sorted_cols = self.cols[self.order]
@@ -90,7 +87,7 @@ class QPLayout:
             indptr = np.concatenate([hess.indptr, nnz + np.arange(1, ns + 1)]).astype(np.int32)
             indices = np.concatenate([hess.indices, np.arange(n, n + ns)]).astype(np.int32)
             data = np.concatenate([hess.data, np.full(ns, 1e-8)])
-            P = self._hessians[ns] = _csc(data, indices, indptr, (n + ns, n + ns))
+            P = self._hessians[ns] = sp.csc_matrix((data, indices, indptr), shape=(n + ns, n + ns))
         return P
 
     def equality_matrix(self, data: np.ndarray, n: int, ns: int) -> sp.csc_matrix:
@@ -105,7 +102,7 @@ class QPLayout:
             index = self._eq_index[ns] = (np.concatenate([lay.sorted_rows, r, r]),
                                           np.concatenate([lay.indptr, tail.astype(np.int32)]))
         values = np.concatenate([data[lay.order], -np.ones(ne), np.ones(ne)])
-        return _csc(values, index[0], index[1], (ne, n + ns))
+        return sp.csc_matrix((values, index[0], index[1]), shape=(ne, n + ns))
 
     def inequality_matrix(self, data: np.ndarray, keep: np.ndarray, new_row: np.ndarray, n: int, ne: int,
                           ns: int) -> sp.csc_matrix:
@@ -121,4 +118,5 @@ class QPLayout:
         indptr[n + 1 : n + 2 * ne + 1] = nnz
         indptr[n + 2 * ne + 1 :] = nnz + np.arange(1, ni + 1)
         values = np.concatenate([data[lay.order][sel], -np.ones(ni)])
-        return _csc(values, np.concatenate([rows_k, np.arange(ni, dtype=np.int32)]), indptr, (ni, n + ns))
+        return sp.csc_matrix((values, np.concatenate([rows_k, np.arange(ni, dtype=np.int32)]), indptr),
+                             shape=(ni, n + ns))

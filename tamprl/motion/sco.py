@@ -168,7 +168,7 @@ class SCOSolver:
             vlist.append(vals.ravel())
             meta.append((bi, labels, block.times, S, m))
             offsets[block.kind] += S * m
-        out = {}
+        out, layouts = {}, {}
         for kind, (vlist, rlist, clist, dlist, meta) in parts.items():
             if index:
                 ints = np.zeros(0, np.int64)
@@ -186,9 +186,9 @@ class SCOSolver:
             else:
                 e = np.zeros(0)
                 out[kind] = _Rows(e, lay.rows, lay.cols, e, meta)
-            out[kind + "_layout"] = lay
+            layouts[kind] = lay
         if index and layout is not None:
-            layout.set(out["eq_layout"], out["ineq_layout"], T * d)
+            layout.set(layouts["eq"], layouts["ineq"], T * d)
         return _Linearization(out["eq"], out["ineq"])
 
     def _violations(self, blocks, lin: _Linearization, tol: float) -> list[Violation]:
@@ -260,8 +260,8 @@ class SCOSolver:
             return g
 
         hess_coo = ((2.0 * (w_smooth + w_dev)) * LtL).tocoo()
-        hess = hess_coo.tocsc()  # canonical, for QPLayout.hessian
         layout = QPLayout() if cfg.reuse_structure else None
+        hess = hess_coo.tocsc() if layout is not None else None  # canonical, for QPLayout.hessian
         fixed = np.zeros(n, bool) if problem.fixed is None else np.asarray(problem.fixed, bool).ravel()
         lower = np.full(n, -np.inf) if problem.lower is None else np.asarray(problem.lower, float).ravel()
         upper = np.full(n, np.inf) if problem.upper is None else np.asarray(problem.upper, float).ravel()
