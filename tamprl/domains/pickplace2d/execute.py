@@ -16,9 +16,8 @@ from tamprl.domains.pickplace2d.world import PickPlaceProblem, goal_satisfied
 
 GRIPPER_STEPS = 5  # control steps spent closing or opening the gripper
 # Distance (and heading, rad) at which a tracked path counts as done, per schema: a
-# grasp needs the object centred between the fingers; a transfer only needs the object
-# well inside its target's radius (0.3), and a generous end makes "over the target,
-# now place" a clear state for π_hi.
+# grasp needs the object centred between the fingers; a transfer's path end only hands
+# over to the servo below when the object is not yet over its target.
 ARRIVAL_TOL = {"moveto-and-grasp": 0.05, "transfer": 0.12, "place-and-retreat": 0.1}
 # A transfer also ends as soon as its postcondition holds: the carried object's centre
 # within this distance of the target's. The switch to "place" is then a function of
@@ -26,6 +25,19 @@ ARRIVAL_TOL = {"moveto-and-grasp": 0.05, "transfer": 0.12, "place-and-retreat": 
 # that arrives with a slightly different heading still gets "place" (paper, appendix A:
 # an abstract action runs until its postconditions hold).
 TRANSFER_DONE_TOL = 0.1
+# A transfer whose tracked path has ended (arrived, or the reference ran out) with the
+# object still off its target servos the object onto it: at most SERVO_STEPS steps,
+# and only from within SERVO_RANGE. The object sits up to ~0.25 along the jaws from the
+# grasp point and DART noise leaves the robot behind its reference, so on the path's
+# end alone 48% of noisy 5-object transfers ended with the object more than
+# TRANSFER_DONE_TOL off (143 transfers, 30 problems, noise 0.2; 12% with the servo,
+# most of them objects lost from the jaws earlier). The expert then labelled "place"
+# where the exploration monitor, judging by the postcondition, called the switch
+# premature; our reading (not measured) is that π_lo then learned to stop where
+# neither policy switches, the 5-object "stuck in transfer" failures.
+# tests/test_collection.py holds the switch to the postcondition.
+SERVO_STEPS = 15
+SERVO_RANGE = 0.5
 # Likewise a place-and-retreat ends once the gripper has backed off this close to its
 # full standoff from the released object: "retreated" is then visible in the state.
 RETREAT_DONE_TOL = 0.15
@@ -68,6 +80,7 @@ class ActionProgram:
         if name == "moveto-and-grasp":
             self.phases.append(("grip", True, GRIPPER_STEPS))
         self._phase = -1
+        self._servo_left = SERVO_STEPS if name == "transfer" else 0
         self._tracker: Tracker | None = None
         self._hold: np.ndarray | None = None
         self._left = 0
@@ -105,6 +118,12 @@ class ActionProgram:
         (after the gripper opened), the gripper backed off from the object."""
         return obj_pos is not None and postcondition_holds(self._name, self._obj, self._target, pose, obj_pos)
 
+    def _needs_servo(self, pose: np.ndarray, obj_pos: np.ndarray | None) -> bool:
+        """A transfer's path is done, its object off the target but near it."""
+        if obj_pos is None or self._postcondition(pose, obj_pos):
+            return False
+        return float(np.hypot(*(np.asarray(obj_pos)[self._obj] - self._target))) < SERVO_RANGE
+
     def command(self, pose: np.ndarray, obj_pos: np.ndarray | None = None) -> np.ndarray | None:
         """The next control, or None when the action is finished. ``obj_pos`` (n, 2)
         lets an action end on its postcondition."""
@@ -114,6 +133,11 @@ class ActionProgram:
                     self.target = self._tracker.target
                     return self._tracker.command(pose)
                 self._tracker.steps = self._tracker.total  # arrived: end the phase
+            if self._servo_left > 0 and self._tracker is not None and self._needs_servo(pose, obj_pos):
+                self._servo_left -= 1
+                # the robot translated by the object's error, heading kept: the held object follows
+                self.target = np.r_[pose[:2] + (self._target - obj_pos[self._obj]), pose[2]]
+                return hold_command(self.target, pose, True)
             if self._phase >= 0 and self._tracker is None and self._left > 0:
                 self._left -= 1
                 self.target = self._hold
