@@ -74,17 +74,15 @@ def test_expert_episode_gives_the_rows_env_rollout_gives():
 
 
 def test_noisy_expert_switches_to_place_where_the_monitor_does():
-    """Under DART noise the expert's transfer ends where its postcondition holds (the
-    carried object within TRANSFER_DONE_TOL of the target), which is what the
-    exploration monitor judges a switch by: the tracked path's end alone left half the
-    objects further off, so the expert labelled "place" where the monitor called it
-    premature."""
+    """Under DART noise the expert's transfer ends where the exploration monitor's
+    postcondition (``postconditions_hold``: the carried object within TRANSFER_DONE_TOL
+    of the target) holds: the tracked path's end alone left many objects further off,
+    so the expert labelled "place" where the monitor called it premature."""
     import numpy as np
 
-    from tamprl.domains.pickplace2d import geometry as geo
-    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
-    from tamprl.domains.pickplace2d.execute import TRANSFER_DONE_TOL
-    from tamprl.domains.pickplace2d.features import SCHEMA_INDEX
+    from tamprl.domains.pickplace2d import features
+    from tamprl.domains.pickplace2d.domain import PickPlace2DDomain
+    from tamprl.domains.pickplace2d.env import PickPlace2DEnv, decode_world
     from tamprl.domains.pickplace2d.world import sample_problem
     from tamprl.tamp.expert import ExpertPolicy
     from tamprl.tamp.expert_episode import expert_episode
@@ -94,17 +92,16 @@ def test_noisy_expert_switches_to_place_where_the_monitor_does():
     solver = make_solver("pickplace2d", "ff", None, clearance=0.2)
     expert = ExpertPolicy(solver, n, action_noise=0.2, seed=0)
     env = PickPlace2DEnv(n, seed=0)
-    gaps = []
+    monitor = PickPlace2DDomain()
+    transfer, place = features.SCHEMA_INDEX["transfer"], features.SCHEMA_INDEX["place-and-retreat"]
+    judged = []
     for seed in (3000, 3001):
         task, _ = B.supervision(expert_episode(env, expert, sample_problem(n, seed)))
         schema = task[keys.TASK].reshape(-1).numpy()
         params = task[keys.TASK_PARAMS].reshape(len(schema), -1).numpy()
-        obs = task[keys.OBSERVATION].numpy()
-        switch = np.where((schema[1:] == SCHEMA_INDEX["place-and-retreat"])
-                          & (schema[:-1] == SCHEMA_INDEX["transfer"]))[0] + 1
-        for i in switch:
-            obj, target = params[i]
-            if obs[i, 5 + 2 * n + obj] > 0.5:  # still held: the transfer carried it here
-                gaps.append(float(np.hypot(*(obs[i, 5 + 2 * obj: 7 + 2 * obj] - geo.TARGETS[target]))))
-    assert len(gaps) >= 6
-    assert max(gaps) < TRANSFER_DONE_TOL, np.round(gaps, 3)
+        for i in np.where((schema[1:] == place) & (schema[:-1] == transfer))[0] + 1:
+            world = decode_world(task[keys.OBSERVATION][i].numpy(), n, task[keys.GOAL][i].numpy())
+            if world.held == params[i][0]:  # still held: the transfer carried it here
+                judged.append(monitor.postconditions_hold(world, features.action_name(transfer, params[i])))
+    assert len(judged) >= 6
+    assert all(judged), judged

@@ -29,9 +29,9 @@ TRANSFER_DONE_TOL = 0.1
 # object still off its target servos the object onto it: at most SERVO_STEPS steps,
 # and only from within SERVO_RANGE. The object sits up to ~0.25 along the jaws from the
 # grasp point and DART noise leaves the robot behind its reference, so on the path's
-# end alone 48% of noisy 5-object transfers ended with the object more than
-# TRANSFER_DONE_TOL off (143 transfers, 30 problems, noise 0.2; 12% with the servo,
-# most of them objects lost from the jaws earlier). The expert then labelled "place"
+# end alone a third of noisy 5-object transfers handed over to place with the object
+# more than TRANSFER_DONE_TOL off (under 1% with the servo: tools/transfer_switches.py
+# --expert 30 [--no-servo]). The expert then labelled "place"
 # where the exploration monitor, judging by the postcondition, called the switch
 # premature; our reading (not measured) is that π_lo then learned to stop where
 # neither policy switches, the 5-object "stuck in transfer" failures.
@@ -119,7 +119,7 @@ class ActionProgram:
         return obj_pos is not None and postcondition_holds(self._name, self._obj, self._target, pose, obj_pos)
 
     def _needs_servo(self, pose: np.ndarray, obj_pos: np.ndarray | None) -> bool:
-        """A transfer's path is done, its object off the target but near it."""
+        """The object is off its target, but near it (the caller: a transfer whose path is done)."""
         if obj_pos is None or self._postcondition(pose, obj_pos):
             return False
         return float(np.hypot(*(np.asarray(obj_pos)[self._obj] - self._target))) < SERVO_RANGE
