@@ -85,6 +85,9 @@ class PolicyConfig:
     # exploration node then all but never samples another target for a held object
     # the goal names (e^-10 at temperature 1): that slot gets no task feedback.
     target_prior: bool = False
+    # π_hi also reads the held object's distance to its goal target in units of the
+    # transfer postcondition (features.held_proximity). false: every checkpoint before it.
+    held_proximity: bool = False
 
 
 @dataclass
@@ -347,8 +350,10 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if recipe.policy.motion_inputs not in MOTION_INPUTS:
         raise RecipeError(f"{path}: policy.motion_inputs must be one of {', '.join(MOTION_INPUTS)}, "
                           f"got {recipe.policy.motion_inputs!r}")
-    if recipe.policy.kind != "hierarchical" and (recipe.policy.motion_inputs != "all" or recipe.policy.target_prior):
-        raise RecipeError(f"{path}: policy.motion_inputs and policy.target_prior shape π_lo and π_hi, which only "
+    if recipe.policy.kind != "hierarchical" and (recipe.policy.motion_inputs != "all" or recipe.policy.target_prior
+                                                 or recipe.policy.held_proximity):
+        raise RecipeError(f"{path}: policy.motion_inputs, policy.target_prior and policy.held_proximity shape π_lo "
+                          f"and π_hi, which only "
                           f"policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
     if not isinstance(recipe.policy.obstacles, int) or not 0 <= recipe.policy.obstacles <= 4:
         raise RecipeError(f"{path}: policy.obstacles must be an integer from 0 to 4 (nearest other objects "

@@ -18,6 +18,7 @@ from torch import nn
 
 from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d import geometry as geo
+from tamprl.domains.pickplace2d.env import goal_dim, obs_dim
 
 
 class NumpyTaskStep:
@@ -38,6 +39,9 @@ class NumpyTaskStep:
         # the recipe's policy.target_prior sets both the bias and the act-time rule
         self.target_prior = task_policy.logit_prior is not None
         self.slot_rule = task_policy.slot_rule is not None
+        # policy.held_proximity: one more goal feature (features.held_proximity)
+        inputs = obs_dim(n_objects) + goal_dim(n_objects)
+        self.proximity = task_policy.trunk[0].in_features == inputs + features.task_features_dim(n_objects, True)
         self.layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
                        for m in task_policy.trunk if isinstance(m, nn.Linear)]
 
@@ -56,8 +60,15 @@ class NumpyTaskStep:
         disp = (g[:, geo.N_TARGETS:] - objs) * has_goal
         dist = np.sqrt((disp * disp).sum(-1, keepdims=True) + np.float32(1e-8))
         held_targ = self._held_target(obs, g)
-        x = np.concatenate([obs * self.obs_scale, goal * self.goal_scale,
-                            np.concatenate([disp, dist], -1).ravel(), held_targ]).astype(np.float32, copy=False)
+        parts = [obs * self.obs_scale, goal * self.goal_scale, np.concatenate([disp, dist], -1).ravel(), held_targ]
+        if self.proximity:  # features.held_proximity
+            named = has_goal[:, 0] > 0.5
+            w = obs[5 + 2 * n: 5 + 3 * n] * named
+            diff = g[:, geo.N_TARGETS:] - objs
+            ratio = np.sqrt((diff * diff).sum(-1) + np.float32(1e-8)) / np.float32(features.PROXIMITY_TOL)
+            ratio = np.where(named, np.minimum(ratio, np.float32(features.PROXIMITY_CAP)), features.PROXIMITY_CAP)
+            parts.append(np.array([w @ ratio + features.PROXIMITY_CAP * (1.0 - w.sum())], dtype=np.float32))
+        x = np.concatenate(parts).astype(np.float32, copy=False)
         for w, b in self.layers[:-1]:
             x = np.maximum(x @ w + b, 0)
         w, b = self.layers[-1]
