@@ -114,6 +114,42 @@ def test_target_prior_picks_the_held_objects_goal_target():
     assert prior.abs().sum() == 0  # nothing held the goal names: no bias
     assert prior.shape[-1] == 3 * (1 + 2 + geo.N_TARGETS)
 
+
+def test_held_proximity_reads_the_held_objects_distance_at_the_postcondition_scale(tmp_path):
+    """policy.held_proximity: one more π_hi input, the held object's distance to its goal
+    target over the transfer tolerance (1 at the postcondition's edge), saturating at
+    PROXIMITY_CAP; nothing held, or a held object the goal leaves out, reads the cap.
+    A checkpoint trained without it does not resume with it."""
+    from tamprl.domains.pickplace2d.execute import TRANSFER_DONE_TOL
+    from tamprl.train import read_checkpoint
+
+    assert features.PROXIMITY_TOL == TRANSFER_DONE_TOL  # a copy, kept to the monitor's postcondition
+    g = torch.zeros(2, geo.N_TARGETS + 2)
+    g[0, 5] = 1.0  # can0 -> targ5 at (3, 1); can1 is not in the goal
+    g[:, geo.N_TARGETS:] = torch.tensor([[3.0, 1.0], [-2.0, 1.0]])
+    obs = torch.zeros(11)
+    obs[2], obs[4] = 1.0, 1.0
+    obs[5:9] = torch.tensor([3.05, 1.0, -2.0, 1.0])  # can0 0.05 from its target; can1 on its (unnamed) one
+    cases = {0: 0.5, 1: features.PROXIMITY_CAP, None: features.PROXIMITY_CAP}
+    for held, want in cases.items():
+        o = obs.clone()
+        if held is not None:
+            o[9 + held] = 1.0
+        got = features.held_proximity(o, g.flatten(), 2)
+        assert got.shape == (1,) and abs(float(got) - want) < 1e-3, (held, float(got))
+    far = obs.clone()
+    far[5], far[9] = -5.0, 1.0  # held, 8 away: saturated
+    assert abs(float(features.held_proximity(far, g.flatten(), 2)) - features.PROXIMITY_CAP) < 1e-6
+    r = Recipe(objects=2)
+    r.policy.held_proximity = True
+    policy = build_policy(r)
+    assert policy.task_policy.trunk[0].in_features == build_policy(Recipe(objects=2)).task_policy.trunk[0].in_features + 1
+    run = tmp_path / "run"
+    run.mkdir()
+    torch.save({"recipe": Recipe(objects=2).to_dict(), "policy": {}}, run / "checkpoint.pt")
+    with pytest.raises(ValueError, match="trained with policy.held_proximity False, the recipe says True"):
+        read_checkpoint(r, run)
+
 def tiny_recipe(**over) -> Recipe:
     r = Recipe(objects=1)
     r.collect.episodes_per_round = 2
