@@ -469,6 +469,17 @@ def test_shipped_5_object_task_feedback_checkpoint_evaluates():
     assert abs(res.success_rate - 5 / 6) < 1e-9 and res.distance_reduced > 80
 
 
+def test_shipped_5_object_proximity_checkpoint_evaluates():
+    """The fifth task-feedback run, with policy.held_proximity (90.0% on 200 held out,
+    README). Seeded: problems 2000020-2000025 give 4 successes; 2000020 and 2000025 are
+    grasps that never close after a push, 800 steps each."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-task-proximity.pt")
+    assert recipe.objects == 5 and recipe.feedback.task and recipe.policy.held_proximity
+    failed = []
+    res = evaluate(policy, 5, 6, seed=2_000_020, on_failure=lambda roll, problem: failed.append((problem.seed, roll.shape[0])))
+    assert abs(res.success_rate - 4 / 6) < 1e-9 and failed == [(2_000_020, 800), (2_000_025, 800)]
+
+
 def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
     """The policy trained on goals naming 1, 2 or 4 of 4 objects (62.0% on 200 goals
     naming 3, README). Seeded: held-out size-3 problems 2000010-2000015 all succeed;
