@@ -353,8 +353,7 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if recipe.policy.kind != "hierarchical" and (recipe.policy.motion_inputs != "all" or recipe.policy.target_prior
                                                  or recipe.policy.held_proximity):
         raise RecipeError(f"{path}: policy.motion_inputs, policy.target_prior and policy.held_proximity shape π_lo "
-                          f"and π_hi, which only "
-                          f"policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
+                          f"and π_hi, which only policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
     if not isinstance(recipe.policy.obstacles, int) or not 0 <= recipe.policy.obstacles <= 4:
         raise RecipeError(f"{path}: policy.obstacles must be an integer from 0 to 4 (nearest other objects "
                           f"π_lo sees), got {recipe.policy.obstacles!r}")

@@ -180,34 +180,33 @@ PROXIMITY_TOL = 0.1
 PROXIMITY_CAP = 3.0
 
 
-def held_proximity(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:
+def held_proximity(observation: torch.Tensor, goal: torch.Tensor, n_objects: int,
+                   progress: torch.Tensor | None = None) -> torch.Tensor:
     """(..., 1): the held object's distance to its goal target in units of the transfer
     postcondition, saturating at PROXIMITY_CAP (also when nothing held has a target).
+    ``progress``: :func:`goal_progress` of the same state, when the caller has it.
 
     Why: the fourth 5-object run's main transfer failure was π_hi not switching to place
     with the object 0.01-0.07 from its target, where every label says place. In
     :func:`goal_progress` that boundary is 0.1 in an input that spans about 10, beside
     four other objects' entries; here it is 1 in an input that spans 3, and only the
     held object's."""
-    objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
-    held = observation[..., 5 + 2 * n_objects : 5 + 3 * n_objects]
-    g = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))
-    has_goal = g[..., : geo.N_TARGETS].sum(-1)
-    disp = g[..., geo.N_TARGETS :] - objs
-    ratio = torch.sqrt((disp * disp).sum(-1) + 1e-8) / PROXIMITY_TOL
-    ratio = torch.where(has_goal > 0.5, ratio.clamp(max=PROXIMITY_CAP), torch.full_like(ratio, PROXIMITY_CAP))
-    w = held * (has_goal > 0.5)
-    near = (w * ratio).sum(-1, keepdim=True)
-    return near + PROXIMITY_CAP * (1.0 - w.sum(-1, keepdim=True))
+    if progress is None:
+        progress = goal_progress(observation, goal, n_objects)
+    ratio = (progress[..., 2::3] / PROXIMITY_TOL).clamp(max=PROXIMITY_CAP)
+    named = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))[..., : geo.N_TARGETS].sum(-1) > 0.5
+    w = observation[..., 5 + 2 * n_objects : 5 + 3 * n_objects] * named  # the held object, if the goal names it
+    return (w * ratio).sum(-1, keepdim=True) + PROXIMITY_CAP * (1.0 - w.sum(-1, keepdim=True))
 
 
 def task_features(observation: torch.Tensor, goal: torch.Tensor, n_objects: int,
                   proximity: bool = False) -> torch.Tensor:
     """What π_hi gets besides the observation and the goal: (..., 3 n + N_TARGETS),
     then :func:`held_proximity` with ``proximity`` (``policy.held_proximity``)."""
-    parts = [goal_progress(observation, goal, n_objects), held_target(observation, goal, n_objects)]
+    progress = goal_progress(observation, goal, n_objects)
+    parts = [progress, held_target(observation, goal, n_objects)]
     if proximity:
-        parts.append(held_proximity(observation, goal, n_objects))
+        parts.append(held_proximity(observation, goal, n_objects, progress))
     return torch.cat(parts, -1)
 
 

@@ -61,12 +61,9 @@ class NumpyTaskStep:
         dist = np.sqrt((disp * disp).sum(-1, keepdims=True) + np.float32(1e-8))
         held_targ = self._held_target(obs, g)
         parts = [obs * self.obs_scale, goal * self.goal_scale, np.concatenate([disp, dist], -1).ravel(), held_targ]
-        if self.proximity:  # features.held_proximity
-            named = has_goal[:, 0] > 0.5
-            w = obs[5 + 2 * n: 5 + 3 * n] * named
-            diff = g[:, geo.N_TARGETS:] - objs
-            ratio = np.sqrt((diff * diff).sum(-1) + np.float32(1e-8)) / np.float32(features.PROXIMITY_TOL)
-            ratio = np.where(named, np.minimum(ratio, np.float32(features.PROXIMITY_CAP)), features.PROXIMITY_CAP)
+        if self.proximity:  # features.held_proximity, from the same distances
+            w = obs[5 + 2 * n: 5 + 3 * n] * (has_goal[:, 0] > 0.5)
+            ratio = np.minimum(dist[:, 0] / np.float32(features.PROXIMITY_TOL), np.float32(features.PROXIMITY_CAP))
             parts.append(np.array([w @ ratio + features.PROXIMITY_CAP * (1.0 - w.sum())], dtype=np.float32))
         x = np.concatenate(parts).astype(np.float32, copy=False)
         for w, b in self.layers[:-1]:
