@@ -1,0 +1,9 @@
+# 5 object(s), task feedback with held proximity, and a caught push no longer ends the
+# monitored rollout: it requests its plans (the state before the contact and the
+# contact itself) and the rollout goes on, so the stall watch sees where π_lo gets
+# stuck after a push. The fifth task-feedback run's 48 failures on 400 held-out
+# episodes all pushed an object, and most then stood still, while its exploration
+# caught 1,962 pushes and only 13 stalls: the rollouts ended before the stalls.
+extends: pickplace2d-5obj-task-proximity.yaml
+exploration:
+  push_ends_rollout: false
