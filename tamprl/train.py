@@ -28,6 +28,7 @@ from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.env import PickPlace2DEnv, goal_dim, obs_dim
+from tamprl.domains.pickplace2d.failures import EpisodeTrace
 from tamprl.objectives import MotionImitationLoss, TaskImitationLoss
 from tamprl.policies import FlatPolicy, HierarchicalPolicy, MotionPolicy, TaskPolicy
 from tamprl.policies.cpu import small_net_cpu_mode
@@ -137,17 +138,18 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
     """Roll the learned policy out on problems seeded seed, seed+1, ...: no planner.
     The first ``log_rollouts`` episodes go to ``run_log`` (robot path, outcome).
     ``goal_sizes``: goals that name only some objects; ``targets``: the target layout
-    (see ``sample_problem``: the generalization tests). ``on_failure(rollout, problem)``
-    sees each failed episode (failure analysis, ``tools/failures_2d.py``). ``numpy``: a
-    hierarchical policy runs as a NumPy snapshot (``policy_numpy``: one state a step,
-    faster); false: through its torch modules."""
+    (see ``sample_problem``: the generalization tests). ``on_failure(trace, problem)``
+    sees each failed episode's ``failures.EpisodeTrace`` (failure analysis,
+    ``tools/failures_2d.py``). ``numpy``: a hierarchical policy runs as a NumPy
+    snapshot (``policy_numpy``: one state a step, faster); false: through its torch
+    modules."""
     if numpy and isinstance(policy, HierarchicalPolicy):
         from tamprl.domains.pickplace2d.policy_numpy import NumpyHierarchicalPolicy
 
         policy = NumpyHierarchicalPolicy(policy, n_objects)
-    # Without pixels or a failure analysis (which reads the rollout's frames) the NumPy
-    # policy steps the env by env.advance: the same episode without TensorDicts.
-    light = numpy and hasattr(policy, "act") and not pixels and on_failure is None
+    # Without pixels the NumPy policy steps the env by env.advance: the same episode
+    # without TensorDicts (and, for a failure analysis, the same trace).
+    light = numpy and hasattr(policy, "act") and not pixels
     env = PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, goal_sizes=goal_sizes,
                          targets=targets)
     succ, reduced, lengths = 0, [], []
@@ -155,15 +157,16 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
         td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed + i])))
         d0 = env.initial_distance()
         if light:
-            ok, xy = _advance_episode(env, policy, td)
+            ok, xy, trace = _advance_episode(env, policy, td, trace=on_failure is not None)
             steps = len(xy)
         else:
             roll = env.rollout(env.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
             ok, steps = bool(roll["next", keys.SUCCESS].any()), roll.shape[0]
             xy = roll["next", keys.OBSERVATION][:, :2].numpy()
+            trace = EpisodeTrace.from_rollout(roll) if on_failure is not None and not ok else None
         succ += ok
         if not ok and on_failure is not None:
-            on_failure(roll, env.problem)
+            on_failure(trace, env.problem)
         reduced.append(100.0 * (d0 - env._goal_distance()) / max(d0, 1e-9))
         if ok:
             lengths.append(steps)
@@ -172,18 +175,28 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
     return EvalResult(succ / episodes, float(np.mean(reduced)), float(np.mean(lengths)) if lengths else float("nan"), episodes)
 
 
-def _advance_episode(env: PickPlace2DEnv, policy, td) -> tuple[bool, np.ndarray]:
+def _advance_episode(env: PickPlace2DEnv, policy, td, trace: bool = False
+                     ) -> tuple[bool, np.ndarray, EpisodeTrace | None]:
     """One episode of a NumPy policy (``act``) from the reset ``td``, stepped by
-    ``env.advance``: success and the robot's x, y after each step (``env.rollout``'s
-    ``("next", observation)[:, :2]``)."""
+    ``env.advance``: success, the robot's x, y after each step (``env.rollout``'s
+    ``("next", observation)[:, :2]``) and, with ``trace``, what ``env.rollout`` would
+    have recorded for a failure analysis."""
     obs, lidar, goal = (td[k].numpy() for k in (keys.OBSERVATION, keys.LIDAR, keys.GOAL))
-    xy, ok = [], False
+    seen, tasks, params, ok = [obs], [], [], False
     for _ in range(env.max_steps):
-        obs, lidar, ok, done = env.advance(policy.act(obs, lidar, goal)[0])
-        xy.append(obs[:2])
+        action, task, param, _ = policy.act(obs, lidar, goal)
+        obs, lidar, ok, done = env.advance(action)
+        seen.append(obs)
+        if trace:
+            tasks.append(task)
+            params.append(param)
         if done:
             break
-    return ok, np.array(xy, dtype=np.float32).reshape(-1, 2)
+    xy = np.array([o[:2] for o in seen[1:]], dtype=np.float32).reshape(-1, 2)
+    if not trace:
+        return ok, xy, None
+    return ok, xy, EpisodeTrace(np.asarray(tasks, dtype=np.int64), np.asarray(params, dtype=np.int64).reshape(len(tasks), -1),
+                                np.stack(seen))
 
 
 def _with_legacy_defaults(recipe: dict) -> dict:

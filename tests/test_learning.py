@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -476,7 +477,7 @@ def test_shipped_5_object_proximity_checkpoint_evaluates():
     policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-task-proximity.pt")
     assert recipe.objects == 5 and recipe.feedback.task and recipe.policy.held_proximity
     failed = []
-    res = evaluate(policy, 5, 6, seed=2_000_020, on_failure=lambda roll, problem: failed.append((problem.seed, roll.shape[0])))
+    res = evaluate(policy, 5, 6, seed=2_000_020, on_failure=lambda trace, problem: failed.append((problem.seed, len(trace))))
     assert abs(res.success_rate - 4 / 6) < 1e-9 and failed == [(2_000_020, 800), (2_000_025, 800)]
 
 
@@ -528,17 +529,31 @@ def test_numpy_policy_follows_the_torch_policy_and_evaluates_alike():
     for numpy in (True, False):
         failed = []
         res = evaluate(policy, 5, 6, seed=2_000_004, numpy=numpy,
-                       on_failure=lambda roll, problem: failed.append((problem.seed, roll.shape[0])))
+                       on_failure=lambda trace, problem: failed.append((problem.seed, len(trace))))
         outcomes.append((res.success_rate, res.mean_length, failed, res.distance_reduced))
     assert outcomes[0][0] == outcomes[1][0] and outcomes[0][2] == outcomes[1][2] == [(2_000_009, 800)]
     # torch's float32 kernels round differently on some CPUs (seen on an AMD EPYC): an
     # action switch may come a step earlier or later, so lengths agree to a step, not exactly
     assert outcomes[0][1] == pytest.approx(outcomes[1][1], abs=1.0)
     assert outcomes[0][3] == pytest.approx(outcomes[1][3], abs=0.1)
-    # with no failure analysis to feed, the NumPy policy steps the env by env.advance: the same episodes
-    light = evaluate(policy, 5, 6, seed=2_000_004)
+    # the NumPy policy steps the env by env.advance, and a failure analysis's trace is
+    # the one env.rollout records for the same policy: 2000009's, array for array
+    from tamprl.domains.pickplace2d.failures import EpisodeTrace, classify
+
+    traced = []
+    light = evaluate(policy, 5, 6, seed=2_000_004, on_failure=lambda trace, problem: traced.append((trace, problem)))
     assert (light.success_rate, light.mean_length, light.distance_reduced) == (
         outcomes[0][0], outcomes[0][1], outcomes[0][3])
+    (trace, problem), = traced
+    td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([2_000_009])))
+    with torch.no_grad():
+        roll = env.rollout(env.max_steps, NumpyHierarchicalPolicy(policy, 5), tensordict=td, auto_reset=False,
+                           break_when_any_done=True)
+    reference = EpisodeTrace.from_rollout(roll)
+    assert len(trace) == len(reference) == 800
+    for field in ("task", "params", "obs"):
+        assert np.array_equal(getattr(trace, field), getattr(reference, field)), field
+    assert classify(trace, problem, 5) == classify(reference, env.problem, 5)
 
 
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):

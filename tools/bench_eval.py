@@ -1,12 +1,13 @@
 """Benchmark evaluation's rollouts: the hierarchical policy in NumPy against torch.
 
 Evaluates a checkpoint on the same seeded held-out problems three times per repeat:
-through the policy's torch modules (the reference), as the NumPy snapshot
-(``tamprl.domains.pickplace2d.policy_numpy``) in ``env.rollout`` (what a failure
-analysis gets), and as the snapshot stepping the env by ``env.advance`` (what
-``evaluate`` runs by default). MuJoCo is the same in all. The table gives medians over
-repeats, the success rate each way (they agree: the snapshot computes the same
-function) and the ratio, torch's time a step over each mode's.
+through the policy's torch modules in ``env.rollout`` (the reference), as the NumPy
+snapshot (``tamprl.domains.pickplace2d.policy_numpy``) stepping the env by
+``env.advance`` while recording each failed episode's trace (what a failure analysis,
+``tools/failures_2d.py``, gets), and the same without traces (what ``evaluate`` runs
+by default). MuJoCo is the same in all. The table gives medians over repeats, the
+success rate each way (they agree: the snapshot computes the same function) and the
+ratio, torch's time a step over each mode's.
 
     python tools/bench_eval.py --checkpoint assets/checkpoints/pickplace2d-5obj-task.pt --episodes 10 --repeats 3
 """
@@ -42,21 +43,21 @@ def main() -> None:
     torch.set_num_threads(1)
     policy, recipe = load_policy(args.checkpoint)
     n = recipe.objects
-    # (numpy, through env.rollout): a failure callback keeps evaluate on env.rollout
-    modes = {"torch": (False, True), "numpy": (True, True), "numpy+advance": (True, False)}
+    # (numpy, traced): a failure callback makes evaluate record each failed episode's trace
+    modes = {"torch": (False, True), "numpy+trace": (True, True), "numpy": (True, False)}
     rows = {m: [] for m in modes}
     for _ in range(args.repeats):
-        for m, (numpy, rollout) in modes.items():
+        for m, (numpy, traced) in modes.items():
             steps = []
 
-            def count(roll, problem, steps=steps):  # failed episodes' lengths; successes come from the result
-                steps.append(roll.shape[0])
+            def count(trace, problem, steps=steps):  # failed episodes' lengths; successes come from the result
+                steps.append(len(trace))
 
             t = time.perf_counter()
-            res = evaluate(policy, n, args.episodes, args.seed, on_failure=count if rollout else None, numpy=numpy)
+            res = evaluate(policy, n, args.episodes, args.seed, on_failure=count if traced else None, numpy=numpy)
             wall = time.perf_counter() - t
             ok = round(res.success_rate * args.episodes)
-            failed = sum(steps) if rollout else (args.episodes - ok) * STEPS_PER_OBJECT * n  # a failure runs to the step limit
+            failed = sum(steps) if traced else (args.episodes - ok) * STEPS_PER_OBJECT * n  # a failure runs to the step limit
             total = failed + (ok * res.mean_length if ok else 0)
             rows[m].append((wall, round(total), res.success_rate))
     med = {m: (statistics.median(w for w, _, _ in r), statistics.median(s for _, s, _ in r), r[0][2])

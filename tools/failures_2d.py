@@ -59,8 +59,8 @@ def main() -> None:
                          "abstract actions, so only hierarchical checkpoints can be analysed")
     failed: list[dict] = []
 
-    def on_failure(roll, problem):
-        failed.append({"seed": int(problem.seed), **classify(roll, problem, recipe.objects)})
+    def on_failure(trace, problem):
+        failed.append({"seed": int(problem.seed), **classify(trace, problem, recipe.objects)})
 
     with torch.no_grad():
         res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, on_failure=on_failure,

@@ -10,6 +10,8 @@ carried toward a target its goal does not name (π_hi's target slot).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from tamprl.data import keys
@@ -37,14 +39,34 @@ FLAGS = ("pushed", "regrasped a placed object", "stood still at the end", "carri
 TRANSFER_DETAILS = ("at the target, no switch to place", "stopped short of the target")
 
 
-def classify(roll, problem, n_objects: int) -> dict:
-    """One failed episode (a rollout TensorDict of the hierarchical policy): its
-    category (one of :data:`CATEGORIES`), the :data:`FLAGS` that hold, the
-    abstract-action runs at the end (what it was doing) and, for a stuck transfer,
-    which of :data:`TRANSFER_DETAILS` it is and the carried object's distance to the
+@dataclass
+class EpisodeTrace:
+    """What a failure analysis reads of one episode: π_hi's choice at each step and
+    the observations around them. ``evaluate`` records it in its NumPy loop, so the
+    analysis needs no rollout TensorDict (``env.rollout`` costs 1.5x the time a step)."""
+
+    task: np.ndarray  # (T,) schema index chosen at each step
+    params: np.ndarray  # (T, k) its parameters
+    obs: np.ndarray  # (T + 1, obs_dim): the reset observation, then each step's next one
+
+    def __len__(self) -> int:
+        return len(self.task)
+
+    @classmethod
+    def from_rollout(cls, roll) -> EpisodeTrace:
+        """From a rollout TensorDict of the hierarchical policy (torch, or pixels)."""
+        task = roll[keys.TASK].reshape(-1).numpy()
+        obs = np.concatenate([roll[keys.OBSERVATION][:1].numpy(), roll["next", keys.OBSERVATION].numpy()])
+        return cls(task, roll[keys.TASK_PARAMS].reshape(len(task), -1).numpy(), obs)
+
+
+def classify(trace: EpisodeTrace, problem, n_objects: int) -> dict:
+    """One failed episode of the hierarchical policy: its category (one of
+    :data:`CATEGORIES`), the :data:`FLAGS` that hold, the abstract-action runs at the
+    end (what it was doing) and, for a stuck transfer, which of
+    :data:`TRANSFER_DETAILS` it is and the carried object's distance to the
     transfer's target."""
-    task = roll[keys.TASK].reshape(-1).numpy()
-    params = roll[keys.TASK_PARAMS].reshape(len(task), -1).numpy()
+    task, params = trace.task, trace.params
     choice = [(int(t), *map(int, p)) for t, p in zip(task, params)]
     runs: list[list] = []  # [choice, length]
     for c in choice:
@@ -61,7 +83,7 @@ def classify(roll, problem, n_objects: int) -> dict:
     else:
         category = "slow"
 
-    obs = np.concatenate([roll[keys.OBSERVATION][:1].numpy(), roll["next", keys.OBSERVATION].numpy()])
+    obs = trace.obs
     obj = obs[:, 5 : 5 + 2 * n_objects].reshape(len(obs), n_objects, 2)
     held = obs[:, 5 + 2 * n_objects : 5 + 3 * n_objects] > 0.5
     step = np.linalg.norm(np.diff(obj, axis=0), axis=-1)  # (T, n)
