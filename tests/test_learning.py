@@ -273,6 +273,23 @@ def test_buffer_round_trip_with_plain_torchrl(tmp_path):
     assert len(B.load_buffer(tmp_path / "task", 100)) == 10
 
 
+def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
+    """Each file under recipes/ is a valid recipe (a typo in one an experiment extends
+    would only show at its launch), and a variant changes only what its comment says."""
+    from dataclasses import asdict
+    from pathlib import Path
+
+    paths = sorted(Path("recipes").glob("*.yaml"))
+    assert len(paths) >= 20
+    recipes = {p.name: load_recipe(p) for p in paths}
+    assert all(r.objects >= 1 for r in recipes.values())
+    parent, goon = (asdict(recipes[f"pickplace2d-5obj-task-proximity{x}.yaml"]) for x in ("", "-goon"))
+    changed = {(section, k) for section in parent if isinstance(parent[section], dict)
+               for k in parent[section] if parent[section][k] != goon[section][k]}
+    changed |= {(key, None) for key in parent if not isinstance(parent[key], dict) and parent[key] != goon[key]}
+    assert changed == {("exploration", "push_ends_rollout")} and not goon["exploration"]["push_ends_rollout"]
+
+
 def test_recipe_errors_name_file_and_key(tmp_path):
     bad = tmp_path / "typo.yaml"
     bad.write_text("objects: 1\ntrain:\n  stpes_per_round: 3\n")
