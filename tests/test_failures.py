@@ -80,3 +80,18 @@ def test_failures_tool_takes_held_out_goal_sizes():
     assert "goal sizes 2" in out.stdout
     out = subprocess.run([*tool, "--episodes", "1", "--goal-sizes", "6"], capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and "--goal-sizes 6: sizes must lie in 1..5" in out.stderr
+
+
+def test_failures_tool_replans_from_where_a_failed_episode_ended():
+    # The held-proximity 5-object policy, seeds 2000020-2000025 (4 succeed): 2000020
+    # stands still before re-grasping can3, and the solver plans from there and the
+    # plan works in MuJoCo; 2000025 stands still too, but after refinement failures
+    # have named obstructions FF finds no task plan: a dead end for the teacher too.
+    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d-5obj-task-proximity.pt",
+                          "--episodes", "6", "--seed", "2000020", "--replan", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert {f["seed"]: f["replan"] for f in res["failed"]} == {2000020: "solved and executed", 2000025: "no task plan"}
+    assert res["replan"] == {"solved and executed": 1, "no task plan": 1}
+    assert "(replan from the end) no task plan" in out.stdout

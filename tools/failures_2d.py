@@ -5,10 +5,12 @@ transfer is split by whose fault it is: π_hi not switching to place at the targ
 or π_lo stopping short of it.
 
     python tools/failures_2d.py assets/checkpoints/pickplace2d-2obj.pt [--episodes 300] \
-        [--seed 2000000] [--json] [--show 5] [--targets edges] [--goal-sizes 3]
+        [--seed 2000000] [--json] [--show 5] [--targets edges] [--goal-sizes 3] [--replan]
 
 It rolls the bare policy (no planner, no monitor), like ``tamprl eval`` on the same
 seeds, so its success rate matches ``tamprl eval CKPT --episodes N --seed S``.
+``--replan`` also asks the recipe's TAMP solver for a plan from each failed episode's
+end state: where it finds none, the teacher has no way out to show either.
 """
 
 from __future__ import annotations
@@ -37,13 +39,15 @@ def main() -> None:
                     help="target layout, as for tamprl eval (edges: the moved-targets test)")
     ap.add_argument("--goal-sizes", default="", metavar="K[,K...]",
                     help="goals naming only K of the objects, as for tamprl eval (the held-out goal-size test)")
+    ap.add_argument("--replan", action="store_true",
+                    help="plan from each failed episode's end state with the recipe's TAMP solver (a dead end for it too?)")
     ap.add_argument("--torch", action="store_true",
                     help="run the policy through its torch modules, not the NumPy snapshot (the same episodes)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
 
-    from tamprl.domains.pickplace2d.failures import CATEGORIES, FLAGS, TRANSFER_DETAILS, classify
+    from tamprl.domains.pickplace2d.failures import CATEGORIES, FLAGS, REPLAN_OUTCOMES, TRANSFER_DETAILS, classify, replan
     from tamprl.domains.pickplace2d.world import parse_goal_sizes
     from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.train import evaluate, load_policy
@@ -58,9 +62,17 @@ def main() -> None:
         raise SystemExit(f"{args.checkpoint}: policy.kind is {recipe.policy.kind!r}; the categories read π_hi's "
                          "abstract actions, so only hierarchical checkpoints can be analysed")
     failed: list[dict] = []
+    solver = None
+    if args.replan:
+        from tamprl.tamp.run import make_solver
+
+        solver = make_solver(recipe.domain, **recipe.domain_options())
 
     def on_failure(trace, problem):
-        failed.append({"seed": int(problem.seed), **classify(trace, problem, recipe.objects)})
+        row = {"seed": int(problem.seed), **classify(trace, problem, recipe.objects)}
+        if solver is not None:
+            row["replan"] = replan(trace, problem, recipe.objects, solver)
+        failed.append(row)
 
     with torch.no_grad():
         res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, on_failure=on_failure,
@@ -81,17 +93,23 @@ def main() -> None:
         print(f"{'  transfer: ' + d:<46}{details.get(d, 0):>9}")
     for flag in FLAGS:
         print(f"{'(flag) ' + flag:<46}{flags.get(flag, 0):>9}")
+    replans = Counter(f["replan"] for f in failed if "replan" in f)
+    if solver is not None:
+        for r in REPLAN_OUTCOMES:
+            print(f"{'(replan from the end) ' + r:<46}{replans.get(r, 0):>9}")
     for f in failed[: args.show]:
         runs = ", ".join(f"{name}{p} x{k}" for name, p, k in f["last_runs"])
         detail = f" ({f['detail']}, {f['gap_to_target']:.2f} away)" if f["detail"] else ""
+        again = f"; replan: {f['replan']}" if "replan" in f else ""
         print(f"  seed {f['seed']}: {f['category']}{detail}{' [' + ', '.join(f['flags']) + ']' if f['flags'] else ''}; "
-              f"placed {f['placed_at_end']}/{f['goal_objects']}; last actions: {runs}")
+              f"placed {f['placed_at_end']}/{f['goal_objects']}; last actions: {runs}{again}")
     if args.json:
         print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "targets": args.targets,
                           "goal_sizes": list(sizes) or None,
                           "success_rate": res.success_rate,
                           "distance_reduced": res.distance_reduced, "mean_length": res.mean_length,
                           "categories": dict(cats), "transfer_details": dict(details), "flags": dict(flags),
+                          "replan": dict(replans) if solver is not None else None,
                           "failed": failed}))
 
 

@@ -34,6 +34,9 @@ STILL_DISTANCE = 0.05
 
 CATEGORIES = ("dithering", *(f"stuck in {s}" for s in SCHEMA_NAMES), "slow")
 FLAGS = ("pushed", "regrasped a placed object", "stood still at the end", "carried an object to a wrong target")
+# What the TAMP solver makes of a failed episode's end state (``replan``): whether the
+# teacher could show the way out there, or the state is a dead end for it too.
+REPLAN_OUTCOMES = ("solved and executed", "solved, execution fails", "no task plan", "refinement fails")
 # A stuck transfer is one policy's fault or the other's: the object is at its target
 # (the postcondition holds) and π_hi never switches to place, or π_lo stopped short.
 TRANSFER_DETAILS = ("at the target, no switch to place", "stopped short of the target")
@@ -119,3 +122,21 @@ def classify(trace: EpisodeTrace, problem, n_objects: int) -> dict:
             "detail": detail, "gap_to_target": gap,
             "last_runs": [(SCHEMA_NAMES[c[0]], list(c[1:]), n) for c, n in runs[-4:]],
             "placed_at_end": int(placed[-1].sum()), "goal_objects": len(problem.goal)}
+
+
+def replan(trace: EpisodeTrace, problem, n_objects: int, solver) -> str:
+    """One of :data:`REPLAN_OUTCOMES`: the TAMP solver asked for a plan from where the
+    failed episode ended (its last observation, the problem's goal and target layout),
+    and the plan run in MuJoCo. Relabelling a state (the exploration node's requests)
+    can only teach π_lo where this solves."""
+    from tamprl.domains.pickplace2d.env import decode_world
+    from tamprl.domains.pickplace2d.execute import execute_plan
+    from tamprl.domains.pickplace2d.world import PickPlaceProblem
+
+    world = decode_world(trace.obs[-1], n_objects)
+    world.targets = np.array(problem.world.targets, dtype=np.float64)
+    sub = PickPlaceProblem(world, dict(problem.goal), problem.seed)
+    solution = solver.solve(sub, seed=problem.seed)
+    if solution.solved:
+        return REPLAN_OUTCOMES[0] if execute_plan(sub, solution.steps).success else REPLAN_OUTCOMES[1]
+    return REPLAN_OUTCOMES[3] if solution.reason.startswith("could not refine") else REPLAN_OUTCOMES[2]
