@@ -187,16 +187,15 @@ def _advance_episode(env: PickPlace2DEnv, policy, td, trace: bool = False
         action, task, param, _ = policy.act(obs, lidar, goal)
         obs, lidar, ok, done = env.advance(action)
         seen.append(obs)
-        if trace:
-            tasks.append(task)
-            params.append(param)
+        tasks.append(task)
+        params.append(param)
         if done:
             break
     xy = np.array([o[:2] for o in seen[1:]], dtype=np.float32).reshape(-1, 2)
     if not trace:
         return ok, xy, None
-    return ok, xy, EpisodeTrace(np.asarray(tasks, dtype=np.int64), np.asarray(params, dtype=np.int64).reshape(len(tasks), -1),
-                                np.stack(seen))
+    return ok, xy, EpisodeTrace(np.asarray(tasks, dtype=np.int64),
+                                np.asarray(params, dtype=np.int64).reshape(len(tasks), -1), np.stack(seen))
 
 
 def _with_legacy_defaults(recipe: dict) -> dict:

@@ -281,8 +281,7 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
 
     paths = sorted(Path("recipes").glob("*.yaml"))
     assert len(paths) >= 20
-    recipes = {p.name: load_recipe(p) for p in paths}
-    assert all(r.objects >= 1 for r in recipes.values())
+    recipes = {p.name: load_recipe(p) for p in paths}  # raises RecipeError, naming the file, on a bad one
     parent, goon = (asdict(recipes[f"pickplace2d-5obj-task-proximity{x}.yaml"]) for x in ("", "-goon"))
     changed = {(section, k) for section in parent if isinstance(parent[section], dict)
                for k in parent[section] if parent[section][k] != goon[section][k]}

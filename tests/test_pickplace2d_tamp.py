@@ -151,7 +151,7 @@ def test_unsolvable_goal_is_reported(solver):
     prob.goal = {"can0": "targ1", "can1": "targ1"}  # two objects on one target
     sol = solver.solve(prob, seed=0)
     assert not sol.solved
-    assert "task planner" in sol.reason
+    assert "task planner" in sol.reason and sol.failure == "task planner"
 
 
 def test_goals_that_name_only_some_objects_plan_and_execute():

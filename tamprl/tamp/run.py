@@ -50,11 +50,18 @@ def make_solver(domain_name: str, planner: str = "ff", qp_solver: str | None = N
 
 def plan_and_execute(solver: TAMPSolver, n_objects: int, seed: int, sim=None) -> PlanRun:
     """Sample (seeded), solve, execute in MuJoCo; the goal is judged from the simulator."""
-    from tamprl.domains.pickplace2d.execute import execute_plan
     from tamprl.domains.pickplace2d.world import sample_problem
 
     start = time.perf_counter()
-    problem = sample_problem(n_objects, seed)
+    return solve_and_execute(solver, sample_problem(n_objects, seed), seed, sim, start)
+
+
+def solve_and_execute(solver: TAMPSolver, problem, seed: int, sim=None, start: float | None = None) -> PlanRun:
+    """Solve a given 2D problem (seeded) and execute the plan in MuJoCo (a failure
+    analysis's replan from where an episode ended)."""
+    from tamprl.domains.pickplace2d.execute import execute_plan
+
+    start = time.perf_counter() if start is None else start
     solution = solver.solve(problem, seed=seed)
     execution = execute_plan(problem, solution.steps, sim) if solution.solved else None
     return PlanRun(problem, solution, execution, time.perf_counter() - start)

@@ -49,6 +49,9 @@ class TAMPSolution:
     stats: TAMPStats
     reason: str = ""  # why it is unsolved
     final_world: object = None
+    # which stage gave up, for callers that sort failures (the reason is for people):
+    # "task planner", "refinement", "time budget" or "replan budget"; "" when solved
+    failure: str = ""
 
     @property
     def actions(self) -> list[str]:
@@ -133,12 +136,14 @@ class TAMPSolver:
                 plan = self.planner.plan(self.domain.ground_task(world, extra, goal))
             stats.task_plan_s += time.perf_counter() - t0
             if isinstance(plan, Unsolvable):
-                return TAMPSolution(False, [p[0] for p in prefix], stats, f"task planner: {plan.reason}", world)
+                return TAMPSolution(False, [p[0] for p in prefix], stats, f"task planner: {plan.reason}", world,
+                                    "task planner")
             failed = False
             for action in plan.actions:
                 if time.perf_counter() - start > cfg.time_budget_s:
                     return TAMPSolution(
-                        False, [p[0] for p in prefix], stats, f"time budget {cfg.time_budget_s:g}s spent", world
+                        False, [p[0] for p in prefix], stats, f"time budget {cfg.time_budget_s:g}s spent", world,
+                        "time budget",
                     )
                 warm = self.warm_start(world, action) if self.warm_start is not None else None
                 step, violations = self.refine(world, action, rng, stats, reference=warm, init=warm)
@@ -155,6 +160,7 @@ class TAMPSolver:
                             stats,
                             f"could not refine {action}: {stats.failures[-1]}",
                             world,
+                            "refinement",
                         )
                     seen.add(key)
                     extra = extra | new
@@ -166,5 +172,5 @@ class TAMPSolver:
             if not failed:
                 return TAMPSolution(True, [p[0] for p in prefix], stats, "", world)
         return TAMPSolution(
-            False, [p[0] for p in prefix], stats, f"replan budget {cfg.max_replans} spent", world
+            False, [p[0] for p in prefix], stats, f"replan budget {cfg.max_replans} spent", world, "replan budget"
         )

@@ -36,7 +36,11 @@ CATEGORIES = ("dithering", *(f"stuck in {s}" for s in SCHEMA_NAMES), "slow")
 FLAGS = ("pushed", "regrasped a placed object", "stood still at the end", "carried an object to a wrong target")
 # What the TAMP solver makes of a failed episode's end state (``replan``): whether the
 # teacher could show the way out there, or the state is a dead end for it too.
-REPLAN_OUTCOMES = ("solved and executed", "solved, execution fails", "no task plan", "refinement fails")
+REPLAN_OUTCOMES = ("solved and executed", "solved, execution fails", "no task plan", "refinement fails",
+                   "budget spent")
+# TAMPSolution.failure -> outcome
+_UNSOLVED = {"task planner": REPLAN_OUTCOMES[2], "refinement": REPLAN_OUTCOMES[3],
+             "time budget": REPLAN_OUTCOMES[4], "replan budget": REPLAN_OUTCOMES[4]}
 # A stuck transfer is one policy's fault or the other's: the object is at its target
 # (the postcondition holds) and π_hi never switches to place, or π_lo stopped short.
 TRANSFER_DETAILS = ("at the target, no switch to place", "stopped short of the target")
@@ -130,13 +134,12 @@ def replan(trace: EpisodeTrace, problem, n_objects: int, solver) -> str:
     and the plan run in MuJoCo. Relabelling a state (the exploration node's requests)
     can only teach π_lo where this solves."""
     from tamprl.domains.pickplace2d.env import decode_world
-    from tamprl.domains.pickplace2d.execute import execute_plan
     from tamprl.domains.pickplace2d.world import PickPlaceProblem
+    from tamprl.tamp.run import solve_and_execute
 
     world = decode_world(trace.obs[-1], n_objects)
     world.targets = np.array(problem.world.targets, dtype=np.float64)
-    sub = PickPlaceProblem(world, dict(problem.goal), problem.seed)
-    solution = solver.solve(sub, seed=problem.seed)
-    if solution.solved:
-        return REPLAN_OUTCOMES[0] if execute_plan(sub, solution.steps).success else REPLAN_OUTCOMES[1]
-    return REPLAN_OUTCOMES[3] if solution.reason.startswith("could not refine") else REPLAN_OUTCOMES[2]
+    run = solve_and_execute(solver, PickPlaceProblem(world, dict(problem.goal), problem.seed), problem.seed)
+    if run.solution.solved:
+        return REPLAN_OUTCOMES[0] if run.execution.success else REPLAN_OUTCOMES[1]
+    return _UNSOLVED[run.solution.failure]
