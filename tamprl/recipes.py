@@ -54,6 +54,18 @@ class TrainConfig:
     # examples (task feedback; paper appendix B: 48/48/4). A share whose buffer is still
     # empty goes to the others; π_lo's batches use the first two, renormalized.
     mix: list[float] = field(default_factory=lambda: [0.48, 0.48, 0.04])
+    # The last this many minutes of time_budget_min train only, on everything collected,
+    # with the learning rates decaying linearly to polish_lr_end of their value; the
+    # planners and explorers stop. A constant learning rate leaves the last iterate
+    # (and its average) noisy: on the sixth 5-object run's buffers, 20,000 decaying
+    # steps reached 88.0% on 300 held-out episodes, constant ones 87.0%, none 86.3%.
+    polish_min: float = 0.0
+    polish_lr_end: float = 0.05
+
+    @property
+    def collect_min(self) -> float:
+        """Minutes of the budget that collect and train (the rest polishes)."""
+        return self.time_budget_min - self.polish_min
 
 
 @dataclass
@@ -317,6 +329,16 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if not 0.0 <= recipe.planner.clearance < MAX_CLEARANCE:
         raise RecipeError(f"{path}: planner.clearance must be in [0, {MAX_CLEARANCE}) (at {MAX_CLEARANCE} a place "
                           f"beside a filled neighbour target no longer refines), got {recipe.planner.clearance}")
+    tr = recipe.train
+    if not 0.0 <= tr.polish_min < tr.time_budget_min:
+        raise RecipeError(f"{path}: train.polish_min must be in [0, train.time_budget_min = {tr.time_budget_min}), "
+                          f"got {tr.polish_min}")
+    if not 0.0 <= tr.polish_lr_end <= 1.0:
+        raise RecipeError(f"{path}: train.polish_lr_end must be in [0, 1] (a fraction of the learning rates), "
+                          f"got {tr.polish_lr_end}")
+    if tr.polish_min > 0 and recipe.train.algorithm != "imitation":
+        raise RecipeError(f"{path}: train.polish_min polishes imitation training, got train.algorithm "
+                          f"{recipe.train.algorithm!r}")
     if not 0.0 <= recipe.train.ema_decay < 1.0:
         raise RecipeError(f"{path}: train.ema_decay must be in [0, 1), got {recipe.train.ema_decay}")
     if recipe.collect.workers < 1:

@@ -36,6 +36,9 @@ from tamprl.policies.motion_policy import AttentionModule
 from tamprl.recipes import PolicyConfig, Recipe
 
 CHECKPOINT = "checkpoint.pt"
+BEFORE_POLISH = "policy-before-polish.pt"  # the shipped policy as it was before train.polish_min
+ROUND_OWN = ("round", "wall_s")  # history-row keys a round's end sets itself
+POLISH_CHUNK = 100  # gradient steps between learning-rate updates and clock checks
 # Mixed batches (train.mix) draw a share from each buffer; TorchRL warns at every sample
 # whose size differs from the buffer's default.
 warnings.filterwarnings("ignore", message="Got conflicting batch_sizes")
@@ -125,7 +128,9 @@ def log_round(row: dict, run_log=None, logger=None) -> None:
 
 def round_line(row: dict, recipe, episodes: int) -> str:
     """The console line of a round; ``episodes``: expert episodes (refined plans) so far."""
-    return (f"round {row['round']}/{recipe.train.rounds}  {row['wall_s'] / 60:.1f} min  "
+    which = (f"polish ({row['polish_steps']} steps)" if "polish_steps" in row
+             else f"round {row['round']}/{recipe.train.rounds}")
+    return (f"{which}  {row['wall_s'] / 60:.1f} min  "
             f"episodes {episodes}  buffer {row.get('motion_buffer', 0)}  "
             f"task loss {row.get('loss_task', float('nan')):.3f}  motion loss {row.get('loss_motion', float('nan')):.4f}  "
             f"eval success {row['success_rate']:.0%}")
@@ -367,6 +372,38 @@ class Trainer:
         self.policy.eval()
         return {k: float(np.mean(v)) for k, v in losses.items() if v}
 
+    @property
+    def polished(self) -> bool:
+        """Whether the run's last row is a polish (a resumed run does not polish twice)."""
+        return bool(self.history) and "polish_steps" in self.history[-1]
+
+    def polish(self, stats: dict, elapsed: float, logger=None) -> dict:
+        """``train.polish_min`` of training only, the learning rates decaying linearly
+        with the time spent to ``train.polish_lr_end`` of theirs, then a last round's
+        end (evaluation, checkpoint). ``elapsed``: run seconds when it starts. The
+        policy as it was before is kept as ``policy-before-polish.pt``, to compare."""
+        r = self.recipe.train
+        save_policy({"recipe": self.recipe.to_dict(), "policy": self.eval_policy.state_dict(),
+                     "domain": self.recipe.domain}, self.run_dir / BEFORE_POLISH)
+        opts = [(opt, r.task_lr) for opt in [self.task_opt] if self.task_loss is not None] + [(self.motion_opt, r.motion_lr)]
+        budget_s, t0, steps, losses = 60.0 * r.polish_min, time.perf_counter(), 0, {}
+        with tqdm(total=round(budget_s), desc="polishing", unit="s", disable=not self.progress) as bar:
+            while (spent := time.perf_counter() - t0) < budget_s:
+                scale = 1.0 + (r.polish_lr_end - 1.0) * spent / budget_s
+                for opt, lr in opts:
+                    for group in opt.param_groups:
+                        group["lr"] = lr * scale
+                losses = self.fit(POLISH_CHUNK)
+                steps += POLISH_CHUNK
+                bar.update(round(time.perf_counter() - t0) - bar.n)
+        for opt, lr in opts:  # a resumed run trains on at the recipe's rates
+            for group in opt.param_groups:
+                group["lr"] = lr
+        spent = time.perf_counter() - t0
+        return self.end_round({**stats, **losses, "polish_steps": steps, "polish_s": round(spent, 1),
+                               "train_steps": stats.get("train_steps", 0) + steps},
+                              logger=logger, elapsed=elapsed + spent)
+
     def _mixed(self, parts: list[tuple[str, float]], keys_: tuple[str, ...]):
         """One batch drawn from several buffers by their shares (``train.mix``); shares
         of empty buffers go to the rest. A single source is sampled as is."""
@@ -429,10 +466,13 @@ class Trainer:
 
     def _rounds(self, start: float, logger) -> None:
         r = self.recipe
-        while self.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.time_budget_min:
+        while self.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.collect_min:
             stats = self.collect()
             stats.update(self.fit(r.train.steps_per_round))
             self.end_round(stats, start, logger)
+        if r.train.polish_min > 0 and not self.polished:
+            last = self.history[-1] if self.history else {}
+            self.polish({k: v for k, v in last.items() if k not in ROUND_OWN}, time.perf_counter() - start, logger)
 
     def end_round(self, stats: dict, start: float | None = None, logger=None, elapsed: float | None = None) -> dict:
         """Evaluate, log, checkpoint and plot: the end of a round in every runtime.

@@ -55,7 +55,7 @@ def run_inline(recipe, run_dir, progress: bool = True, verbose: bool = True, log
     start = time.perf_counter() - trainer.elapsed
     next_round = time.perf_counter() + 60.0 * r.runtime.round_min
     bar = tqdm(desc="inline nodes", unit="plan", disable=not progress)
-    while trainer.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.time_budget_min:
+    while trainer.round < r.train.rounds and (time.perf_counter() - start) / 60.0 < r.train.collect_min:
         for node in task:
             if q_motion.size() < 2 * len(motion):  # keep Q_motion fed, not flooded
                 node.step()
@@ -75,4 +75,9 @@ def run_inline(recipe, run_dir, progress: bool = True, verbose: bool = True, log
             trainer.end_round(stats, start, logger)
             next_round = time.perf_counter() + 60.0 * r.runtime.round_min
     bar.close()
+    if r.train.polish_min > 0 and not trainer.polished:
+        stats = node_stats(task, motion, training, q_task, q_motion, explore)
+        trainer.episodes_collected = stats["refined_plans"]
+        trainer.progress = progress
+        trainer.polish(stats, time.perf_counter() - start, logger)
     return trainer.history

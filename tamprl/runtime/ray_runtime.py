@@ -186,6 +186,17 @@ class TrainingActor:
             time.sleep(WAIT_S / 2)
         return {**out, "steps": self.node.steps, "incarnation": self.incarnation}, published, len(self.trainer.motion_buffer)
 
+    def polish(self, stats: dict, elapsed: float, last_seq: int) -> dict:
+        """``train.polish_min`` of training alone (the other actors are gone), then the
+        last round's end; the history row. A polished run's retry returns that row."""
+        if self.trainer.polished:
+            return self.trainer.history[-1]
+        self.trainer.episodes_collected = stats.get("refined_plans", 0)
+        self.trainer.runtime_state = {"last_seq": last_seq}
+        row = self.trainer.polish({**stats, "train_steps": self.node.steps}, elapsed)
+        self._applied.clear()
+        return row
+
     def end_round(self, stats: dict, elapsed: float, round_no: int, last_seq: int) -> dict:
         """Evaluate and checkpoint round ``round_no`` (buffers included, and ``last_seq``,
         the last row batch they hold); the history row. A retry after a crash that
@@ -339,6 +350,31 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
         _log_row(row, logger, recipe, verbose)
         next_round = time.perf_counter() + 60.0 * rt.round_min
 
+    def round_stats() -> dict:
+        stats = {**counts, "q_task": ray.get(q_task.size.remote()), "q_motion": ray.get(q_motion.size.remote()),
+                 "weights_version": version, "train_steps": train_steps, "motion_nodes": len(motions),
+                 "task_nodes": len(tasks), **last_losses}
+        stats.update(motion_totals(node_stats))
+        minutes = (time.perf_counter() - start) / 60.0
+        stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
+        stats.update(explore_totals([n.totals() for n in explore_stats]))
+        return stats
+
+    def polish() -> None:
+        """The budget's last train.polish_min: the planners and explorers stop (their
+        cores go to training), the training actor polishes and ends a last round."""
+        stats = round_stats()
+        for a in tasks + motions + explorers:
+            ray.kill(a, no_restart=True)
+        bar.set_description(f"polishing {recipe.train.polish_min:g} min")
+        while True:
+            try:
+                row = ray.get(learner.polish.remote(stats, time.perf_counter() - start, seq))
+                break
+            except ray.exceptions.RayActorError:
+                recover()  # the rows since the last checkpoint, again; then polish again
+        finish_round(row, (stats, None, len(history) + 1, seq))
+
     for i in range(len(tasks)):
         submit("task", i)
     for i in range(len(motions)):
@@ -352,7 +388,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     bar = tqdm(desc="ray nodes", unit="plan", disable=not progress)
     next_console = 0.0
     try:
-        while len(history) < recipe.train.rounds and (time.perf_counter() - start) / 60.0 < recipe.train.time_budget_min:
+        while len(history) < recipe.train.rounds and (time.perf_counter() - start) / 60.0 < recipe.train.collect_min:
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.05)
             for ref in ready:
                 kind, i, rows = pending.pop(ref)
@@ -423,14 +459,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                                 v=version, success=f"{last.get('success_rate', float('nan')):.0%}")
                 next_console = time.perf_counter() + CONSOLE_EVERY_S
             if time.perf_counter() >= next_round:  # never while a round's end is in flight (next_round is inf)
-                stats = {**counts, "q_task": ray.get(q_task.size.remote()), "q_motion": ray.get(q_motion.size.remote()),
-                         "weights_version": version, "train_steps": train_steps, "motion_nodes": len(motions), "task_nodes": len(tasks),
-                         **last_losses}
-                stats.update(motion_totals(node_stats))
-                minutes = (time.perf_counter() - start) / 60.0
-                stats["plans_per_min"] = counts["refined_plans"] / max(minutes, 1e-9)
-                stats.update(explore_totals([n.totals() for n in explore_stats]))
-                submit_round((stats, time.perf_counter() - start, len(history) + 1, seq))
+                submit_round((round_stats(), time.perf_counter() - start, len(history) + 1, seq))
                 next_round = float("inf")  # set again when this round is in
         while (under_way := round_under_way()) is not None:  # out of time with a round's end in flight: wait
             ref, args = under_way
@@ -441,6 +470,8 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 retry_round(ref, args)
                 continue
             finish_round(row, args)
+        if recipe.train.polish_min > 0 and not (history and "polish_steps" in history[-1]):
+            polish()
     finally:
         bar.close()
         for a in tasks + motions + explorers + [learner]:
