@@ -378,31 +378,47 @@ class Trainer:
         return bool(self.history) and "polish_steps" in self.history[-1]
 
     def polish(self, stats: dict, elapsed: float, logger=None) -> dict:
-        """``train.polish_min`` of training only, the learning rates decaying linearly
-        with the time spent to ``train.polish_lr_end`` of theirs, then a last round's
-        end (evaluation, checkpoint). ``elapsed``: run seconds when it starts. The
-        policy as it was before is kept as ``policy-before-polish.pt``, to compare."""
+        """``train.polish_min`` of :meth:`fit_decaying`, then a last round's end
+        (evaluation, checkpoint). ``elapsed``: run seconds when it starts. The policy as
+        it was before is kept as ``policy-before-polish.pt``, to compare."""
         r = self.recipe.train
         save_policy({"recipe": self.recipe.to_dict(), "policy": self.eval_policy.state_dict(),
                      "domain": self.recipe.domain}, self.run_dir / BEFORE_POLISH)
+        t0 = time.perf_counter()
+        steps, losses = self.fit_decaying(r.polish_lr_end, seconds=60.0 * r.polish_min)
+        spent = time.perf_counter() - t0
+        row = {**stats, **losses, "polish_steps": steps, "polish_s": round(spent, 1)}
+        if "train_steps" in stats:  # the node runtimes count gradient steps; the polish adds its own
+            row["train_steps"] = stats["train_steps"] + steps
+        return self.end_round(row, logger=logger, elapsed=elapsed + spent)
+
+    def fit_decaying(self, lr_end: float, seconds: float | None = None, steps: int | None = None) -> tuple[int, dict]:
+        """Train for ``seconds`` (or ``steps``) with the learning rates decaying linearly
+        from the recipe's to ``lr_end`` of them over that span; they are the recipe's
+        again after (a resumed run trains on at its rates). (steps taken, last losses)."""
+        r = self.recipe.train
         opts = [(opt, r.task_lr) for opt in [self.task_opt] if self.task_loss is not None] + [(self.motion_opt, r.motion_lr)]
-        budget_s, t0, steps, losses = 60.0 * r.polish_min, time.perf_counter(), 0, {}
-        with tqdm(total=round(budget_s), desc="polishing", unit="s", disable=not self.progress) as bar:
-            while (spent := time.perf_counter() - t0) < budget_s:
-                scale = 1.0 + (r.polish_lr_end - 1.0) * spent / budget_s
+        total = seconds if seconds is not None else float(steps)
+        t0, done, losses = time.perf_counter(), 0, {}
+
+        def progress() -> float:
+            return time.perf_counter() - t0 if seconds is not None else float(done)
+
+        with tqdm(total=round(total), desc="polishing", unit="s" if seconds is not None else "step",
+                  disable=not self.progress) as bar:
+            while (spent := progress()) < total:
+                scale = 1.0 + (lr_end - 1.0) * spent / total
                 for opt, lr in opts:
                     for group in opt.param_groups:
                         group["lr"] = lr * scale
-                losses = self.fit(POLISH_CHUNK)
-                steps += POLISH_CHUNK
-                bar.update(round(time.perf_counter() - t0) - bar.n)
-        for opt, lr in opts:  # a resumed run trains on at the recipe's rates
+                n = POLISH_CHUNK if seconds is not None else min(POLISH_CHUNK, steps - done)
+                losses = self.fit(n)
+                done += n
+                bar.update(round(progress()) - bar.n)
+        for opt, lr in opts:
             for group in opt.param_groups:
                 group["lr"] = lr
-        spent = time.perf_counter() - t0
-        return self.end_round({**stats, **losses, "polish_steps": steps, "polish_s": round(spent, 1),
-                               "train_steps": stats.get("train_steps", 0) + steps},
-                              logger=logger, elapsed=elapsed + spent)
+        return done, losses
 
     def _mixed(self, parts: list[tuple[str, float]], keys_: tuple[str, ...]):
         """One batch drawn from several buffers by their shares (``train.mix``); shares

@@ -282,11 +282,16 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     paths = sorted(Path("recipes").glob("*.yaml"))
     assert len(paths) >= 20
     recipes = {p.name: load_recipe(p) for p in paths}  # raises RecipeError, naming the file, on a bad one
-    parent, goon = (asdict(recipes[f"pickplace2d-5obj-task-proximity{x}.yaml"]) for x in ("", "-goon"))
-    changed = {(section, k) for section in parent if isinstance(parent[section], dict)
-               for k in parent[section] if parent[section][k] != goon[section][k]}
-    changed |= {(key, None) for key in parent if not isinstance(parent[key], dict) and parent[key] != goon[key]}
-    assert changed == {("exploration", "push_ends_rollout")} and not goon["exploration"]["push_ends_rollout"]
+    parent = asdict(recipes["pickplace2d-5obj-task-proximity.yaml"])
+
+    def changed(variant: dict) -> set:
+        keys_ = {(section, k) for section in parent if isinstance(parent[section], dict)
+                 for k in parent[section] if parent[section][k] != variant[section][k]}
+        return keys_ | {(key, None) for key in parent if not isinstance(parent[key], dict) and parent[key] != variant[key]}
+
+    goon, polish = (asdict(recipes[f"pickplace2d-5obj-task-proximity-{x}.yaml"]) for x in ("goon", "polish"))
+    assert changed(goon) == {("exploration", "push_ends_rollout")} and not goon["exploration"]["push_ends_rollout"]
+    assert changed(polish) == {("train", "polish_min")} and polish["train"]["polish_min"] == 5
 
 
 def test_recipe_errors_name_file_and_key(tmp_path):
@@ -418,11 +423,13 @@ def test_eval_rejects_what_is_not_a_checkpoint(tmp_path):
 def test_train_cli_overrides_and_bad_recipe(tmp_path):
     run = tmp_path / "run"
     args = ["train", "recipes/smoke.yaml", "--out", str(run), "train.rounds=1", "collect.episodes_per_round=1",
-            "train.steps_per_round=5", "eval.episodes=1", "--quiet"]
+            "train.steps_per_round=5", "eval.episodes=1", "train.polish_min=0.05", "--quiet"]
     out = subprocess.run([sys.executable, "-m", "tamprl.cli", *args], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout.strip().splitlines()[-1])["rounds"] == 1
-    assert (run / "logs").exists() and (run / "checkpoint.pt").exists()
+    assert json.loads(out.stdout.strip().splitlines()[-1])["rounds"] == 2  # the round, then the polish
+    assert (run / "logs").exists() and (run / "checkpoint.pt").exists() and (run / "policy-before-polish.pt").exists()
+    polished = json.loads((run / "history.json").read_text())[-1]
+    assert polished["polish_steps"] >= 100 and polished["round"] == 2
     bad = tmp_path / "bad.yaml"
     bad.write_text("objects: 1\ntrian:\n  rounds: 2\n")
     out = subprocess.run([sys.executable, "-m", "tamprl.cli", "train", str(bad), "--out", str(run)],

@@ -105,6 +105,47 @@ def test_inline_runtime_trains_and_resumes(tmp_path):
     assert out.returncode == 2 and "does not exist" in out.stderr
 
 
+@pytest.mark.parametrize("recipe", ["recipes/smoke-inline.yaml", "recipes/smoke-ray.yaml"])
+def test_polish_trains_alone_at_the_end_and_keeps_the_policy_before(tmp_path, recipe):
+    """train.polish_min: after the collecting rounds, training alone with decaying rates
+    ends the run in one more row; nothing collected is lost, the learning rates are the
+    recipe's again in the checkpoint, and a resume does not polish twice."""
+    from tamprl.train import BEFORE_POLISH, CHECKPOINT, load_policy
+
+    if "ray" in recipe:
+        pytest.importorskip("ray")
+    run = tmp_path / "run"
+    over = ["train.rounds=1", "runtime.round_min=0.2", "eval.episodes=2", "train.polish_min=0.1"]
+    out = _train(recipe, run, *over)
+    assert out.returncode == 0, out.stderr[-2000:]
+    hist = json.loads((run / "history.json").read_text())
+    assert [r["round"] for r in hist] == [1, 2] and "polish_steps" not in hist[0]
+    last = hist[-1]
+    assert last["polish_steps"] > 0 and last["polish_steps"] % 100 == 0 and last["polish_s"] >= 6.0
+    assert last["train_steps"] >= hist[0]["train_steps"] + last["polish_steps"]
+    assert last["wall_s"] >= hist[0]["wall_s"] + last["polish_s"] - 1.0
+    assert len(B.load_buffer(run / "buffers" / "motion", 50_000)) == last["transitions"] == last["motion_buffer"]
+    before, _ = load_policy(run / BEFORE_POLISH)
+    after, recipe_ = load_policy(run / CHECKPOINT)
+    assert any(not torch.equal(a, b) for a, b in zip(before.state_dict().values(), after.state_dict().values()))
+    state = torch.load(run / CHECKPOINT, weights_only=False)
+    assert state["motion_opt"]["param_groups"][0]["lr"] == recipe_.train.motion_lr
+    assert state["task_opt"]["param_groups"][0]["lr"] == recipe_.train.task_lr
+    if "inline" in recipe:  # a resumed polished run does not polish again
+        out = _train(recipe, run, "--resume", *over)
+        assert out.returncode == 0, out.stderr[-2000:]
+        assert json.loads((run / "history.json").read_text()) == hist
+        # the offline tool polishes the finished run again without writing to it
+        before_bytes = (run / CHECKPOINT).read_bytes()
+        out = subprocess.run([sys.executable, "tools/polish_offline.py", str(run), "--steps", "150", "--episodes", "2",
+                              "--json"], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+        res = json.loads(out.stdout.strip().splitlines()[-1])
+        assert res["steps"] == 150 and res["episodes"] == 2 and 0.0 <= res["success"] <= 1.0
+        assert (run / CHECKPOINT).read_bytes() == before_bytes
+        assert json.loads((run / "history.json").read_text()) == hist
+
+
 def _age_s(pid: str) -> float:
     out = subprocess.run(["ps", "-o", "etimes=", "-p", pid], capture_output=True, text=True).stdout.strip()
     return float(out) if out else float("inf")
@@ -181,6 +222,12 @@ def test_recipe_runtime_errors(tmp_path):
         load_recipe(bad)
     bad.write_text("train:\n  mix: [0.5, 0.5]\n")
     with pytest.raises(RecipeError, match="train.mix"):
+        load_recipe(bad)
+    bad.write_text("train:\n  time_budget_min: 10\n  polish_min: 10\n")  # nothing left to collect in
+    with pytest.raises(RecipeError, match=r"r\.yaml: train\.polish_min .*got 10"):
+        load_recipe(bad)
+    bad.write_text("train:\n  polish_lr_end: 2\n")
+    with pytest.raises(RecipeError, match="train.polish_lr_end"):
         load_recipe(bad)
 
 
