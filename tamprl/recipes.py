@@ -58,7 +58,8 @@ class TrainConfig:
     # with the learning rates decaying linearly to polish_lr_end of their value; the
     # planners and explorers stop. A constant learning rate leaves the last iterate
     # (and its average) noisy: on the sixth 5-object run's buffers, 20,000 decaying
-    # steps reached 88.0% on 300 held-out episodes, constant ones 87.0%, none 86.3%.
+    # steps reached 88.3% on 300 held-out episodes, constant ones 87.0%, none 86.3%
+    # (tools/polish_offline.py); in a run, within noise of none (README).
     polish_min: float = 0.0
     polish_lr_end: float = 0.05
 
