@@ -203,6 +203,11 @@ def _advance_episode(env: PickPlace2DEnv, policy, td, trace: bool = False
                                 np.asarray(params, dtype=np.int64).reshape(len(tasks), -1), np.stack(seen))
 
 
+def polished(history: list[dict]) -> bool:
+    """Whether a run's last history row is its polish (a resumed run does not polish twice)."""
+    return bool(history) and "polish_steps" in history[-1]
+
+
 def _with_legacy_defaults(recipe: dict) -> dict:
     """A checkpoint's recipe, with the settings it was trained under where it predates
     them (policy.input_scale came later; before it, every input was scaled alike)."""
@@ -343,12 +348,14 @@ class Trainer:
         self.episodes_collected += stats.episodes
         return stats.to_dict()
 
-    def fit(self, steps: int, train_task: bool = True) -> dict:
+    def fit(self, steps: int, train_task: bool = True, bar: bool = True) -> dict:
         """``steps`` gradient steps; ``train_task=False`` leaves π_hi as it is (only π_lo
-        learns: tools/fit_motion_offline.py)."""
+        learns: tools/fit_motion_offline.py); ``bar=False``: no progress bar of its own
+        (a caller that fits in chunks draws one)."""
         self.policy.train()
         losses = {"loss_task": [], "loss_motion": [], "accuracy_task": []}
-        for _ in tqdm(range(steps), desc=f"round {self.round + 1}: training", leave=False, disable=not self.progress):
+        for _ in tqdm(range(steps), desc=f"round {self.round + 1}: training", leave=False,
+                      disable=not (self.progress and bar)):
             if self.task_loss is not None:
                 if train_task:
                     out = self.task_loss(self._task_batch())
@@ -374,16 +381,19 @@ class Trainer:
 
     @property
     def polished(self) -> bool:
-        """Whether the run's last row is a polish (a resumed run does not polish twice)."""
-        return bool(self.history) and "polish_steps" in self.history[-1]
+        return polished(self.history)
+
+    def save_eval_policy(self, out: str | Path) -> Path:
+        """The evaluated policy as a shipped-policy file (what ``tamprl eval`` reads)."""
+        return save_policy({"recipe": self.recipe.to_dict(), "policy": self.eval_policy.state_dict(),
+                            "domain": self.recipe.domain}, out)
 
     def polish(self, stats: dict, elapsed: float, logger=None) -> dict:
         """``train.polish_min`` of :meth:`fit_decaying`, then a last round's end
         (evaluation, checkpoint). ``elapsed``: run seconds when it starts. The policy as
         it was before is kept as ``policy-before-polish.pt``, to compare."""
         r = self.recipe.train
-        save_policy({"recipe": self.recipe.to_dict(), "policy": self.eval_policy.state_dict(),
-                     "domain": self.recipe.domain}, self.run_dir / BEFORE_POLISH)
+        self.save_eval_policy(self.run_dir / BEFORE_POLISH)
         t0 = time.perf_counter()
         steps, losses = self.fit_decaying(r.polish_lr_end, seconds=60.0 * r.polish_min)
         spent = time.perf_counter() - t0
@@ -396,8 +406,16 @@ class Trainer:
         """Train for ``seconds`` (or ``steps``) with the learning rates decaying linearly
         from the recipe's to ``lr_end`` of them over that span; they are the recipe's
         again after (a resumed run trains on at its rates). (steps taken, last losses)."""
+        if (seconds is None) == (steps is None):
+            raise ValueError(f"fit_decaying takes seconds or steps, got seconds={seconds}, steps={steps}")
         r = self.recipe.train
         opts = [(opt, r.task_lr) for opt in [self.task_opt] if self.task_loss is not None] + [(self.motion_opt, r.motion_lr)]
+
+        def set_rates(scale: float) -> None:
+            for opt, lr in opts:
+                for group in opt.param_groups:
+                    group["lr"] = lr * scale
+
         total = seconds if seconds is not None else float(steps)
         t0, done, losses = time.perf_counter(), 0, {}
 
@@ -407,17 +425,12 @@ class Trainer:
         with tqdm(total=round(total), desc="polishing", unit="s" if seconds is not None else "step",
                   disable=not self.progress) as bar:
             while (spent := progress()) < total:
-                scale = 1.0 + (lr_end - 1.0) * spent / total
-                for opt, lr in opts:
-                    for group in opt.param_groups:
-                        group["lr"] = lr * scale
+                set_rates(1.0 + (lr_end - 1.0) * spent / total)
                 n = POLISH_CHUNK if seconds is not None else min(POLISH_CHUNK, steps - done)
-                losses = self.fit(n)
+                losses = self.fit(n, bar=False)
                 done += n
                 bar.update(round(progress()) - bar.n)
-        for opt, lr in opts:
-            for group in opt.param_groups:
-                group["lr"] = lr
+        set_rates(1.0)
         return done, losses
 
     def _mixed(self, parts: list[tuple[str, float]], keys_: tuple[str, ...]):

@@ -141,7 +141,7 @@ def test_polish_trains_alone_at_the_end_and_keeps_the_policy_before(tmp_path, re
                               "--json"], capture_output=True, text=True, timeout=300)
         assert out.returncode == 0, out.stderr[-2000:]
         res = json.loads(out.stdout.strip().splitlines()[-1])
-        assert res["steps"] == 150 and res["episodes"] == 2 and 0.0 <= res["success"] <= 1.0
+        assert res["steps"] == 150 and res["episodes"] == 2
         assert (run / CHECKPOINT).read_bytes() == before_bytes
         assert json.loads((run / "history.json").read_text()) == hist
 

@@ -45,7 +45,7 @@ def main() -> None:
     import torch
 
     from tamprl.data import buffers as B
-    from tamprl.train import CHECKPOINT, Trainer, evaluate, load_policy, save_policy
+    from tamprl.train import CHECKPOINT, Trainer, evaluate, load_policy
 
     run = Path(args.run_dir)
     run_policy, run_recipe = load_policy(run / CHECKPOINT)  # π_hi comes from here
@@ -78,8 +78,7 @@ def main() -> None:
             with torch.no_grad():
                 res = evaluate(trainer.eval_policy, recipe.objects, args.episodes, args.seed, progress=True)
             if args.save_dir:
-                save_policy({"recipe": recipe.to_dict(), "policy": trainer.eval_policy.state_dict(),
-                             "domain": recipe.domain}, Path(args.save_dir) / f"obstacles{k}.pt")
+                trainer.save_eval_policy(Path(args.save_dir) / f"obstacles{k}.pt")
         rows.append((k, loss, res, fit_s))
         print(f"obstacles {k}: success {100 * res.success_rate:.1f}%, distance reduced {res.distance_reduced:.1f}%, "
               f"fit {fit_s:.0f} s", flush=True)

@@ -40,7 +40,7 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     import torch
 
-    from tamprl.train import CHECKPOINT, Trainer, evaluate, load_policy, save_policy
+    from tamprl.train import CHECKPOINT, Trainer, evaluate, load_policy
 
     run = Path(args.run_dir)
     if not (run / CHECKPOINT).exists() or not (run / "buffers").is_dir():
@@ -59,8 +59,7 @@ def main() -> None:
         with torch.no_grad():
             res = evaluate(trainer.eval_policy, recipe.objects, args.episodes, args.seed, progress=True)
         if args.save:
-            save_policy({"recipe": recipe.to_dict(), "policy": trainer.eval_policy.state_dict(),
-                         "domain": recipe.domain}, args.save)
+            trainer.save_eval_policy(args.save)
     out = {"run": str(run), "steps": steps, "lr_end": args.lr_end, "fit_s": round(fit_s, 1),
            "episodes": args.episodes, "seed": args.seed, "success": res.success_rate,
            "distance_reduced": res.distance_reduced, "mean_length": res.mean_length, **losses}

@@ -191,11 +191,15 @@ class TrainingActor:
         last round's end; the history row. A polished run's retry returns that row."""
         if self.trainer.polished:
             return self.trainer.history[-1]
+        self._before_checkpoint(stats, last_seq)
+        row = self.trainer.polish({**stats, "train_steps": self.node.steps}, elapsed)
+        self._applied.clear()  # all in the checkpoint now; the driver forgets them too
+        return row
+
+    def _before_checkpoint(self, stats: dict, last_seq: int) -> None:
+        """What a round's checkpoint records from the driver: plans so far, last row batch."""
         self.trainer.episodes_collected = stats.get("refined_plans", 0)
         self.trainer.runtime_state = {"last_seq": last_seq}
-        row = self.trainer.polish({**stats, "train_steps": self.node.steps}, elapsed)
-        self._applied.clear()
-        return row
 
     def end_round(self, stats: dict, elapsed: float, round_no: int, last_seq: int) -> dict:
         """Evaluate and checkpoint round ``round_no`` (buffers included, and ``last_seq``,
@@ -203,8 +207,7 @@ class TrainingActor:
         came after the checkpoint returns that round's row instead of a second round."""
         if self.trainer.round >= round_no:
             return self.trainer.history[round_no - 1]
-        self.trainer.episodes_collected = stats.get("refined_plans", 0)
-        self.trainer.runtime_state = {"last_seq": last_seq}
+        self._before_checkpoint(stats, last_seq)
         row = self.trainer.end_round(stats, elapsed=elapsed)
         self._applied.clear()  # all in the checkpoint now; the driver forgets them too
         return row
@@ -241,6 +244,8 @@ def _start_ray(address: str, task_nodes: int, motion_nodes: int, explore_nodes: 
 def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None) -> list[dict]:
     """The training actor builds the only Trainer (with the buffers and checkpoint)."""
     import ray
+
+    from tamprl.train import polished
 
     rt = recipe.runtime
     _start_ray(rt.ray_address, rt.task_nodes, rt.motion_nodes,
@@ -470,7 +475,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 retry_round(ref, args)
                 continue
             finish_round(row, args)
-        if recipe.train.polish_min > 0 and not (history and "polish_steps" in history[-1]):
+        if recipe.train.polish_min > 0 and not polished(history):
             polish()
     finally:
         bar.close()
