@@ -292,6 +292,9 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     goon, polish = (asdict(recipes[f"pickplace2d-5obj-task-proximity-{x}.yaml"]) for x in ("goon", "polish"))
     assert changed(goon) == {("exploration", "push_ends_rollout")} and not goon["exploration"]["push_ends_rollout"]
     assert changed(polish) == {("train", "polish_min")} and polish["train"]["polish_min"] == 5
+    # the tamp arm of the same: motion feedback on (motion_after only applies with it)
+    tamp = asdict(recipes["pickplace2d-5obj-tamp-proximity.yaml"])
+    assert changed(tamp) == {("feedback", "motion"), ("feedback", "motion_after")} and tamp["feedback"]["motion"]
 
 
 def test_recipe_errors_name_file_and_key(tmp_path):
