@@ -222,3 +222,20 @@ def test_grounding_c_helper_matches_python(name, monkeypatch):
         assert list(ca[j]) == list(cb[j])
         assert [sorted(ca[j + 1][x:y]) for x, y in zip(ca[j], ca[j][1:])] == \
             [sorted(cb[j + 1][x:y]) for x, y in zip(cb[j], cb[j][1:])]
+
+
+def test_auto_engine_warns_when_the_c_core_is_missing(monkeypatch):
+    """A source tree without a build (a git worktree) must not fall back silently."""
+    import warnings
+
+    import tamprl.task.ff as ff
+
+    monkeypatch.delenv("TAMPRL_FF_ENGINE", raising=False)
+    monkeypatch.setattr(ff, "HAVE_C_CORE", False)
+    with pytest.warns(RuntimeWarning, match=r"_ffcore is not built.*pip install -e \."):
+        planner = ff.FFPlanner()
+    assert planner.engine == "python"
+    monkeypatch.setenv("TAMPRL_FF_ENGINE", "python")  # chosen, not fallen back to: no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert ff.FFPlanner().engine == "python"

@@ -37,6 +37,7 @@ from __future__ import annotations
 import heapq
 import operator
 import os
+import warnings
 from array import array
 from collections import deque
 
@@ -76,6 +77,13 @@ class FFPlanner:
     def __init__(self, engine: str = "auto", mode: str = "ehc+gbfs", achievers: str = "first"):
         if engine == "auto":
             engine = os.environ.get("TAMPRL_FF_ENGINE", "c" if HAVE_C_CORE else "python")
+            if not HAVE_C_CORE and "TAMPRL_FF_ENGINE" not in os.environ:
+                # Silent, this cost the 5-object runs started from a git worktree (no
+                # build there) 11x the task planning time (README, "Task planner").
+                warnings.warn("the FF C core tamprl.task._ffcore is not built, so FF runs its Python engine, "
+                              "about 10x slower: run `pip install -e .` in this source tree (or copy the built "
+                              "_ffcore*.so into tamprl/task/), or set TAMPRL_FF_ENGINE=python to choose it",
+                              RuntimeWarning, stacklevel=2)
         if engine not in ("c", "python"):
             raise ValueError(f"unknown FF engine {engine!r} (choose 'auto', 'c' or 'python')")
         if engine == "c" and not HAVE_C_CORE:
