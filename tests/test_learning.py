@@ -461,15 +461,16 @@ def test_shipped_5_object_checkpoint_evaluates():
 
 
 def test_shipped_final_5_object_checkpoint_evaluates():
-    """The shipped 5-object policy: obstacle features, trained with the push watch, push
-    recovery, the stall watch and plans keeping 0.2 off obstacles (82.5% on 200 held out
-    from seed 2000000). Seeded: problems 2000005-2000010 give 5 successes (2000010 is
-    one of its 35 failures)."""
+    """The shipped 5-object policy, tamp feedback with π_hi reading the held object's
+    proximity (91.0% on 200 held out from seed 2000000, 90.3% on 300): obstacle features,
+    the push watch, push recovery, the stall watch, plans keeping 0.2 off obstacles.
+    Seeded: problems 2000042-2000047 give 5 successes (2000047 is one of its failures)."""
     policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj.pt")
-    assert recipe.objects == 5 and recipe.policy.obstacles == 2 and recipe.exploration.push_tolerance > 0
+    assert recipe.objects == 5 and recipe.feedback.motion and recipe.feedback.task
+    assert recipe.policy.obstacles == 2 and recipe.policy.held_proximity and recipe.exploration.push_tolerance > 0
     assert recipe.exploration.push_recovery and recipe.exploration.stall_steps == 20
     assert recipe.planner.clearance == 0.2
-    res = evaluate(policy, 5, 6, seed=2_000_005)
+    res = evaluate(policy, 5, 6, seed=2_000_042)
     assert abs(res.success_rate - 5 / 6) < 1e-9 and res.distance_reduced > 75
 
 

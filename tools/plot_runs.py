@@ -53,12 +53,16 @@ def main() -> None:
     for spec in args.runs:
         path, _, label = spec.partition("=")
         runs.append((*read_history(Path(path)), label or path))
+    # Past ten runs the default cycle repeats its colours: tab20's dark shades, then its light ones.
+    colors = plt.get_cmap("tab20").colors
+    colors = colors[0::2] + colors[1::2]
     for ax, kind in zip(axes[0], axes_kinds):
-        for hist_file, hist, label in runs:
+        for i, (hist_file, hist, label) in enumerate(runs):
             if kind == "plans" and any("refined_plans" not in h for h in hist):
                 raise SystemExit(f"{hist_file}: no refined_plans (a rounds-runtime run); use --x time")
             x = [h["wall_s"] / 60 for h in hist] if kind == "time" else [h["refined_plans"] for h in hist]
-            ax.plot(x, [100 * h["success_rate"] for h in hist], "o-", ms=3, label=label)
+            ax.plot(x, [100 * h["success_rate"] for h in hist], "o-", ms=3, label=label,
+                    color=colors[i % len(colors)])
         ax.set_xlabel("wall-clock minutes" if kind == "time" else "refined plans (supervision delivered)")
         ax.set_ylabel("held-out success % (validation episodes)")
         ax.set_ylim(-2, 102)
