@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -395,7 +396,13 @@ class Trainer:
         r = self.recipe.train
         self.save_eval_policy(self.run_dir / BEFORE_POLISH)
         t0 = time.perf_counter()
-        steps, losses = self.fit_decaying(r.polish_lr_end, seconds=60.0 * r.polish_min)
+        have = min(len(self.motion_buffer), len(self.task_buffer))
+        if have < r.batch_size:  # a run whose collecting rounds delivered under one batch
+            print(f"polish skipped: the buffers hold {have} transitions, fewer than one batch "
+                  f"(train.batch_size {r.batch_size}); lengthen the collecting rounds", file=sys.stderr)
+            steps, losses = 0, {}
+        else:
+            steps, losses = self.fit_decaying(r.polish_lr_end, seconds=60.0 * r.polish_min)
         spent = time.perf_counter() - t0
         row = {**stats, **losses, "polish_steps": steps, "polish_s": round(spent, 1)}
         if "train_steps" in stats:  # the node runtimes count gradient steps; the polish adds its own
@@ -437,6 +444,8 @@ class Trainer:
         """One batch drawn from several buffers by their shares (``train.mix``); shares
         of empty buffers go to the rest. A single source is sampled as is."""
         live = [(n, w) for n, w in parts if w > 0 and len(self.buffers[n])]
+        if not live:
+            raise RuntimeError(f"no data to train on: the buffers {', '.join(n for n, _ in parts)} are empty")
         bs = self.recipe.train.batch_size
         total = sum(w for _, w in live)
         counts = [int(round(bs * w / total)) for _, w in live]

@@ -423,6 +423,18 @@ def test_eval_rejects_what_is_not_a_checkpoint(tmp_path):
         assert out.returncode == 2 and why in out.stderr and ck in out.stderr and "Traceback" not in out.stderr
 
 
+def test_polish_with_empty_buffers_ends_the_run_without_training(tmp_path, capsys):
+    """A Ray run on a loaded machine can reach its polish before one batch has arrived:
+    the polish then says so and ends the run (evaluation, checkpoint) with 0 steps."""
+    t = Trainer(tiny_recipe(polish_min=0.05), tmp_path / "run", progress=False, verbose=False)
+    assert len(t.motion_buffer) == 0
+    row = t.polish({"plans": 0}, elapsed=0.0)
+    assert row["polish_steps"] == 0 and t.polished and (tmp_path / "run" / "checkpoint.pt").exists()
+    assert "polish skipped: the buffers hold 0 transitions" in capsys.readouterr().err
+    with pytest.raises(RuntimeError, match="no data to train on"):
+        t.fit(1)
+
+
 def test_train_cli_overrides_and_bad_recipe(tmp_path):
     run = tmp_path / "run"
     args = ["train", "recipes/smoke.yaml", "--out", str(run), "train.rounds=1", "collect.episodes_per_round=1",

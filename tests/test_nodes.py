@@ -197,7 +197,7 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     if in_round:  # the round the kill cut short was evaluated and checkpointed again, once
         assert [r["round"] for r in hist] == [1, 2, 3]
     if actor == "MotionActor":  # a Ray run resumes: buffers reloaded, totals count on from the last round
-        out = _train("recipes/smoke-ray.yaml", run, "--resume", "train.rounds=4", "runtime.round_min=0.7",
+        out = _train("recipes/smoke-ray.yaml", run, "--resume", "train.rounds=4", "runtime.round_min=1.0",
                      "eval.episodes=2", "runtime.motion_nodes=2")
         assert out.returncode == 0, out.stderr[-2000:]
         assert "resuming" in out.stderr
