@@ -381,6 +381,13 @@ class Trainer:
         return {k: float(np.mean(v)) for k, v in losses.items() if v}
 
     @property
+    def has_a_batch(self) -> bool:
+        """Whether both base buffers hold a batch: before that neither the training
+        node nor the polish trains."""
+        need = self.recipe.train.batch_size
+        return len(self.motion_buffer) >= need and len(self.task_buffer) >= need
+
+    @property
     def polished(self) -> bool:
         return polished(self.history)
 
@@ -396,8 +403,8 @@ class Trainer:
         r = self.recipe.train
         self.save_eval_policy(self.run_dir / BEFORE_POLISH)
         t0 = time.perf_counter()
-        have = min(len(self.motion_buffer), len(self.task_buffer))
-        if have < r.batch_size:  # a run whose collecting rounds delivered under one batch
+        if not self.has_a_batch:  # a run whose collecting rounds delivered under one batch
+            have = min(len(self.motion_buffer), len(self.task_buffer))
             print(f"polish skipped: the buffers hold {have} transitions, fewer than one batch "
                   f"(train.batch_size {r.batch_size}); lengthen the collecting rounds", file=sys.stderr)
             steps, losses = 0, {}

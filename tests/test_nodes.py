@@ -115,7 +115,9 @@ def test_polish_trains_alone_at_the_end_and_keeps_the_policy_before(tmp_path, re
     if "ray" in recipe:
         pytest.importorskip("ray")
     run = tmp_path / "run"
-    over = ["train.rounds=1", "runtime.round_min=0.2", "eval.episodes=2", "train.polish_min=0.1"]
+    # Ray's actors start inside the round: on a loaded machine 0.2 min can deliver no batch
+    over = ["train.rounds=1", f"runtime.round_min={0.4 if 'ray' in recipe else 0.2}", "eval.episodes=2",
+            "train.polish_min=0.1"]
     out = _train(recipe, run, *over)
     assert out.returncode == 0, out.stderr[-2000:]
     hist = json.loads((run / "history.json").read_text())

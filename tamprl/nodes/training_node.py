@@ -23,8 +23,7 @@ class TrainingNode:
 
     def step(self) -> dict:
         t = self.trainer
-        need = t.recipe.train.batch_size
-        if self.steps_per_call <= 0 or len(t.motion_buffer) < need or len(t.task_buffer) < need:
+        if self.steps_per_call <= 0 or not t.has_a_batch:
             return {"waiting": 1}
         if self.max_steps_per_plan > 0 and self.steps >= self.max_steps_per_plan * self.plans_seen:
             return {"waiting": 1}
