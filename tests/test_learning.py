@@ -295,6 +295,10 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     # the tamp arm of the same: motion feedback on (motion_after only applies with it)
     tamp = asdict(recipes["pickplace2d-5obj-tamp-proximity.yaml"])
     assert changed(tamp) == {("feedback", "motion"), ("feedback", "motion_after")} and tamp["feedback"]["motion"]
+    # the motion arm: the tamp arm with task feedback off
+    motion = asdict(recipes["pickplace2d-5obj-motion-proximity.yaml"])
+    assert changed(motion) == {("feedback", "motion"), ("feedback", "motion_after"), ("feedback", "task")}
+    assert motion["feedback"]["motion"] and not motion["feedback"]["task"]
 
 
 def test_recipe_errors_name_file_and_key(tmp_path):
