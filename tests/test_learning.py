@@ -299,6 +299,10 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     motion = asdict(recipes["pickplace2d-5obj-motion-proximity.yaml"])
     assert changed(motion) == {("feedback", "motion"), ("feedback", "motion_after"), ("feedback", "task")}
     assert motion["feedback"]["motion"] and not motion["feedback"]["task"]
+    # the no-feedback arm of the same: both off, the task arm with task feedback off (motion_after
+    # is the motion recipe's, inert with motion feedback off)
+    none = asdict(recipes["pickplace2d-5obj-nofeedback-proximity.yaml"])
+    assert changed(none) == {("feedback", "task"), ("feedback", "motion_after")} and not none["feedback"]["motion"] and not none["feedback"]["task"]
 
 
 def test_recipe_errors_name_file_and_key(tmp_path):
