@@ -303,6 +303,10 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     # is the motion recipe's, inert with motion feedback off)
     none = asdict(recipes["pickplace2d-5obj-nofeedback-proximity.yaml"])
     assert changed(none) == {("feedback", "task"), ("feedback", "motion_after")} and not none["feedback"]["motion"] and not none["feedback"]["task"]
+    # the moved-targets recipe with the held object's proximity: that key alone
+    parent = asdict(recipes["pickplace2d-2obj-tamp-centre.yaml"])
+    centre = asdict(recipes["pickplace2d-2obj-tamp-centre-proximity.yaml"])
+    assert changed(centre) == {("policy", "held_proximity")} and centre["policy"]["held_proximity"]
 
 
 def test_recipe_errors_name_file_and_key(tmp_path):
