@@ -532,6 +532,21 @@ def test_shipped_5_object_proximity_checkpoint_evaluates():
     assert abs(res.success_rate - 4 / 6) < 1e-9 and failed == [(2_000_020, 800), (2_000_025, 800)]
 
 
+def test_shipped_matched_ablation_arms_evaluate():
+    """The matched 5-object arms without task feedback (README, "The 5-object ablation":
+    motion feedback 89.0% on 400 held out, no feedback 85.75%). Seeded, problems
+    2000023-2000028: motion feedback fails 2000028, no feedback 2000025 and 2000028."""
+    for name, motion, want_failed in (("motion-proximity", True, [2_000_028]),
+                                      ("nofeedback-proximity", False, [2_000_025, 2_000_028])):
+        policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-5obj-{name}.pt")
+        assert recipe.objects == 5 and recipe.policy.held_proximity and not recipe.feedback.task
+        assert recipe.feedback.motion == motion
+        failed = []
+        res = evaluate(policy, 5, 6, seed=2_000_023, on_failure=lambda trace, problem: failed.append(problem.seed))
+        assert failed == want_failed, name
+        assert abs(res.success_rate - (6 - len(want_failed)) / 6) < 1e-9
+
+
 def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
     """The policy trained on goals naming 1, 2 or 4 of 4 objects (62.0% on 200 goals
     naming 3, README). Seeded: held-out size-3 problems 2000010-2000015 all succeed;
