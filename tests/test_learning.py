@@ -557,13 +557,16 @@ def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
     assert res.success_rate == 1.0 and res.distance_reduced > 75
 
 
-def test_shipped_moved_targets_checkpoint_reaches_the_edges():
-    """The policy trained with targets on the centre ring (94.5% on 200 with targets at
-    the edges, README). Seeded: edge problems 2000000-2000005 all succeed."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-centre.pt")
-    assert recipe.env.targets == "centre" and recipe.policy.motion_inputs == "relative" and recipe.policy.target_prior
-    res = evaluate(policy, 2, 6, seed=2_000_000, targets="edges")
-    assert res.success_rate == 1.0 and res.distance_reduced > 90
+def test_shipped_moved_targets_checkpoints_reach_the_edges():
+    """The policies trained with targets on the centre ring (94.5% on 200 with targets at
+    the edges, README), the second also reading the held object's proximity. Seeded:
+    edge problems 2000000-2000005 all succeed."""
+    for name, held_proximity in (("centre", False), ("centre-proximity", True)):
+        policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-2obj-{name}.pt")
+        assert recipe.env.targets == "centre" and recipe.policy.motion_inputs == "relative" and recipe.policy.target_prior
+        assert recipe.policy.held_proximity == held_proximity
+        res = evaluate(policy, 2, 6, seed=2_000_000, targets="edges")
+        assert res.success_rate == 1.0 and res.distance_reduced > 90, name
 
 
 def test_numpy_policy_follows_the_torch_policy_and_evaluates_alike():
