@@ -95,3 +95,27 @@ def test_failures_tool_replans_from_where_a_failed_episode_ended():
     assert {f["seed"]: f["replan"] for f in res["failed"]} == {2000020: "solved and executed", 2000025: "no task plan"}
     assert res["replan"] == {"solved and executed": 1, "no task plan": 1}
     assert "(replan from the end) no task plan" in out.stdout
+
+
+def test_paired_tool_compares_arms_on_the_same_seeds(tmp_path):
+    # The matched 5-object arms without task feedback on seeds 2000023-2000028: motion
+    # feedback fails 2000028, no feedback 2000025 and 2000028 (test_learning holds these).
+    files = {}
+    for arm in ("motion", "nofeedback"):
+        out = subprocess.run([sys.executable, "tools/failures_2d.py", f"assets/checkpoints/pickplace2d-5obj-{arm}-proximity.pt",
+                              "--episodes", "6", "--seed", "2000023", "--json"], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+        files[arm] = tmp_path / f"{arm}.json"
+        files[arm].write_text(out.stdout)
+    tool = [sys.executable, "tools/paired_2d.py"]
+    out = subprocess.run([*tool, f"motion={files['motion']}", f"none={files['nofeedback']}"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr[-2000:]
+    # 1 fails under both, 0 only under motion, 1 only under none: +1/6, paired se sqrt(5/216)
+    assert out.stdout.split()[-8:] == ["motion", "none", "1", "0", "1", "16.67", "15.21", "1.10"]
+    # another block of seeds is not the same problems
+    moved = tmp_path / "moved.json"
+    res = json.loads(files["nofeedback"].read_text().strip().splitlines()[-1])
+    moved.write_text(json.dumps({**res, "seed": 2000100}))
+    out = subprocess.run([*tool, f"motion={files['motion']}", f"none={moved}"], capture_output=True, text=True, timeout=60)
+    assert out.returncode != 0 and "a paired comparison needs the same problems" in out.stderr

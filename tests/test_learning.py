@@ -284,10 +284,10 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     recipes = {p.name: load_recipe(p) for p in paths}  # raises RecipeError, naming the file, on a bad one
     parent = asdict(recipes["pickplace2d-5obj-task-proximity.yaml"])
 
-    def changed(variant: dict) -> set:
-        keys_ = {(section, k) for section in parent if isinstance(parent[section], dict)
-                 for k in parent[section] if parent[section][k] != variant[section][k]}
-        return keys_ | {(key, None) for key in parent if not isinstance(parent[key], dict) and parent[key] != variant[key]}
+    def changed(variant: dict, base: dict = parent) -> set:
+        keys_ = {(section, k) for section in base if isinstance(base[section], dict)
+                 for k in base[section] if base[section][k] != variant[section][k]}
+        return keys_ | {(key, None) for key in base if not isinstance(base[key], dict) and base[key] != variant[key]}
 
     goon, polish = (asdict(recipes[f"pickplace2d-5obj-task-proximity-{x}.yaml"]) for x in ("goon", "polish"))
     assert changed(goon) == {("exploration", "push_ends_rollout")} and not goon["exploration"]["push_ends_rollout"]
@@ -304,9 +304,9 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     none = asdict(recipes["pickplace2d-5obj-nofeedback-proximity.yaml"])
     assert changed(none) == {("feedback", "task"), ("feedback", "motion_after")} and not none["feedback"]["motion"] and not none["feedback"]["task"]
     # the moved-targets recipe with the held object's proximity: that key alone
-    parent = asdict(recipes["pickplace2d-2obj-tamp-centre.yaml"])
     centre = asdict(recipes["pickplace2d-2obj-tamp-centre-proximity.yaml"])
-    assert changed(centre) == {("policy", "held_proximity")} and centre["policy"]["held_proximity"]
+    assert changed(centre, asdict(recipes["pickplace2d-2obj-tamp-centre.yaml"])) == {("policy", "held_proximity")}
+    assert centre["policy"]["held_proximity"]
 
 
 def test_recipe_errors_name_file_and_key(tmp_path):

@@ -104,7 +104,7 @@ def main() -> None:
         print(f"  seed {f['seed']}: {f['category']}{detail}{' [' + ', '.join(f['flags']) + ']' if f['flags'] else ''}; "
               f"placed {f['placed_at_end']}/{f['goal_objects']}; last actions: {runs}{again}")
     if args.json:
-        print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "targets": args.targets,
+        print(json.dumps({"checkpoint": args.checkpoint, "episodes": n, "seed": args.seed, "targets": args.targets,
                           "goal_sizes": list(sizes) or None,
                           "success_rate": res.success_rate,
                           "distance_reduced": res.distance_reduced, "mean_length": res.mean_length,
