@@ -101,6 +101,10 @@ class PolicyConfig:
     # π_hi also reads the held object's distance to its goal target in units of the
     # transfer postcondition (features.held_proximity). false: every checkpoint before it.
     held_proximity: bool = False
+    # π_hi also reads every goal object's distance to its target in those units
+    # (features.goal_proximity): which objects are done, at any target layout.
+    # false: every checkpoint before it.
+    goal_proximity: bool = False
 
 
 @dataclass
@@ -374,8 +378,9 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
         raise RecipeError(f"{path}: policy.motion_inputs must be one of {', '.join(MOTION_INPUTS)}, "
                           f"got {recipe.policy.motion_inputs!r}")
     if recipe.policy.kind != "hierarchical" and (recipe.policy.motion_inputs != "all" or recipe.policy.target_prior
-                                                 or recipe.policy.held_proximity):
-        raise RecipeError(f"{path}: policy.motion_inputs, policy.target_prior and policy.held_proximity shape π_lo "
+                                                 or recipe.policy.held_proximity or recipe.policy.goal_proximity):
+        raise RecipeError(f"{path}: policy.motion_inputs, policy.target_prior, policy.held_proximity and "
+                          f"policy.goal_proximity shape π_lo "
                           f"and π_hi, which only policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
     if not isinstance(recipe.policy.obstacles, int) or not 0 <= recipe.policy.obstacles <= 4:
         raise RecipeError(f"{path}: policy.obstacles must be an integer from 0 to 4 (nearest other objects "

@@ -199,19 +199,43 @@ def held_proximity(observation: torch.Tensor, goal: torch.Tensor, n_objects: int
     return (w * ratio).sum(-1, keepdim=True) + PROXIMITY_CAP * (1.0 - w.sum(-1, keepdim=True))
 
 
-def task_features(observation: torch.Tensor, goal: torch.Tensor, n_objects: int,
-                  proximity: bool = False) -> torch.Tensor:
-    """What π_hi gets besides the observation and the goal: (..., 3 n + N_TARGETS),
-    then :func:`held_proximity` with ``proximity`` (``policy.held_proximity``)."""
-    progress = goal_progress(observation, goal, n_objects)
-    parts = [progress, held_target(observation, goal, n_objects)]
-    if proximity:
-        parts.append(held_proximity(observation, goal, n_objects, progress))
-    return torch.cat(parts, -1)
+def goal_proximity(observation: torch.Tensor, goal: torch.Tensor, n_objects: int,
+                   progress: torch.Tensor | None = None) -> torch.Tensor:
+    """(..., n): every object's distance to its goal target in units of the transfer
+    postcondition, saturating at PROXIMITY_CAP; an object the goal leaves out reads 0
+    (nothing left to do for it).
+
+    Why: with the targets moved to the edges at test time, the centre-trained 2-object
+    policy's main failure was π_hi flipping between grasping and placing an object
+    already on its target instead of going for the other (8 of 11 failures). Which
+    objects are done is then read off positions it never saw; this is the same
+    "done" reading at any layout."""
+    if progress is None:
+        progress = goal_progress(observation, goal, n_objects)
+    ratio = (progress[..., 2::3] / PROXIMITY_TOL).clamp(max=PROXIMITY_CAP)
+    named = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))[..., : geo.N_TARGETS].sum(-1)
+    return ratio * named
 
 
-def task_features_dim(n_objects: int, proximity: bool = False) -> int:
-    return 3 * n_objects + geo.N_TARGETS + int(proximity)
+class TaskFeatures:
+    """What π_hi gets besides the observation and the goal: :func:`goal_progress` and
+    :func:`held_target`, then :func:`held_proximity` with ``held_proximity`` and
+    :func:`goal_proximity` with ``goal_proximity`` (the recipe's ``policy.`` keys of
+    the same names). A class, not a closure, so the NumPy mirror can read the options."""
+
+    def __init__(self, n_objects: int, held_proximity: bool = False, goal_proximity: bool = False):
+        self.n_objects, self.held_proximity, self.goal_proximity = n_objects, held_proximity, goal_proximity
+        self.dim = 3 * n_objects + geo.N_TARGETS + int(held_proximity) + n_objects * int(goal_proximity)
+
+    def __call__(self, observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        n = self.n_objects
+        progress = goal_progress(observation, goal, n)
+        parts = [progress, held_target(observation, goal, n)]
+        if self.held_proximity:
+            parts.append(held_proximity(observation, goal, n, progress))
+        if self.goal_proximity:
+            parts.append(goal_proximity(observation, goal, n, progress))
+        return torch.cat(parts, -1)
 
 
 # Observation entries π_lo keeps with ``policy.motion_inputs: relative``: the heading's

@@ -6,7 +6,7 @@ scales, three Linear layers and the factored heads, some 40 tiny ops whose dispa
 outweighs the arithmetic: profiled over 5-object episodes with π_lo already in NumPy
 (:mod:`motion_numpy`), π_hi's logits and choice took 23% of a step beside 27% in
 ``mj_step``. So this file mirrors :class:`TaskPolicy` (with
-:func:`features.task_features`, :func:`features.target_prior` and
+:class:`features.TaskFeatures`, :func:`features.target_prior` and
 :func:`features.held_target_rule`) for one state; ``tools/bench_exploration.py``
 gives the gain and ``tests/test_exploration.py`` holds it to the torch module.
 """
@@ -39,9 +39,12 @@ class NumpyTaskStep:
         # the recipe's policy.target_prior sets both the bias and the act-time rule
         self.target_prior = task_policy.logit_prior is not None
         self.slot_rule = task_policy.slot_rule is not None
-        # policy.held_proximity: one more goal feature (features.held_proximity)
-        inputs = obs_dim(n_objects) + goal_dim(n_objects)
-        self.proximity = task_policy.trunk[0].in_features == inputs + features.task_features_dim(n_objects, True)
+        # policy.held_proximity and policy.goal_proximity: more goal features (features.TaskFeatures)
+        extra = task_policy.goal_features
+        self.proximity, self.goal_proximity = extra.held_proximity, extra.goal_proximity
+        if task_policy.trunk[0].in_features != obs_dim(n_objects) + goal_dim(n_objects) + extra.dim:
+            raise ValueError(f"π_hi's first layer takes {task_policy.trunk[0].in_features} inputs, not the "
+                             f"{obs_dim(n_objects) + goal_dim(n_objects) + extra.dim} of {n_objects} objects' features")
         self.layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
                        for m in task_policy.trunk if isinstance(m, nn.Linear)]
 
@@ -61,10 +64,12 @@ class NumpyTaskStep:
         dist = np.sqrt((disp * disp).sum(-1, keepdims=True) + np.float32(1e-8))
         held_targ = self._held_target(obs, g)
         parts = [obs * self.obs_scale, goal * self.goal_scale, np.concatenate([disp, dist], -1).ravel(), held_targ]
+        ratio = np.minimum(dist[:, 0] / np.float32(features.PROXIMITY_TOL), np.float32(features.PROXIMITY_CAP))
         if self.proximity:  # features.held_proximity, from the same distances
             w = obs[5 + 2 * n: 5 + 3 * n] * (has_goal[:, 0] > 0.5)
-            ratio = np.minimum(dist[:, 0] / np.float32(features.PROXIMITY_TOL), np.float32(features.PROXIMITY_CAP))
             parts.append(np.array([w @ ratio + features.PROXIMITY_CAP * (1.0 - w.sum())], dtype=np.float32))
+        if self.goal_proximity:  # features.goal_proximity
+            parts.append((ratio * has_goal[:, 0]).astype(np.float32))
         x = np.concatenate(parts).astype(np.float32, copy=False)
         for w, b in self.layers[:-1]:
             x = np.maximum(x @ w + b, 0)
