@@ -255,7 +255,11 @@ def test_numpy_task_step_matches_the_torch_module(recipe_file, overrides):
             obs[4] = 1.0
             obs[5 + 2 * n + held] = 1.0
         named = rng.permutation(n)[: rng.integers(1, n + 1)]
-        goal = encode_goal({f"can{i}": target_names()[rng.integers(geo.N_TARGETS)] for i in named}, n)
+        targ = {i: rng.integers(geo.N_TARGETS) for i in named}
+        goal = encode_goal({f"can{i}": target_names()[t] for i, t in targ.items()}, n)
+        for i, t in targ.items():  # some objects on or near their targets: the proximity features' range
+            if rng.random() < 0.5:
+                obs[5 + 2 * i: 7 + 2 * i] = np.asarray(geo.TARGETS[t]) + rng.normal(0, 0.1, 2)
         td = TensorDict({keys.OBSERVATION: torch.from_numpy(obs), keys.GOAL: torch.from_numpy(goal)}, batch_size=[])
         with torch.no_grad():
             want = task_policy.logits(td)

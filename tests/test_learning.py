@@ -151,6 +151,41 @@ def test_held_proximity_reads_the_held_objects_distance_at_the_postcondition_sca
     with pytest.raises(ValueError, match="trained with policy.held_proximity False, the recipe says True"):
         read_checkpoint(r, run)
 
+def test_goal_proximity_reads_which_goal_objects_are_done(tmp_path):
+    """policy.goal_proximity: n more π_hi inputs, each object's distance to its goal
+    target over the transfer tolerance, saturating at PROXIMITY_CAP, 0 for an object the
+    goal leaves out; the same with the targets moved (it reads the goal's positions). A
+    checkpoint trained without it does not resume with it."""
+    from tamprl.train import read_checkpoint
+
+    g = torch.zeros(3, geo.N_TARGETS + 2)
+    g[0, 5], g[1, 2] = 1.0, 1.0  # can0 -> targ5, can1 -> targ2; can2 is not in the goal
+    g[:, geo.N_TARGETS:] = torch.tensor([[3.0, 1.0], [-2.0, 1.0], [0.0, 0.0]])
+    obs = torch.zeros(5 + 3 * 3)
+    obs[2] = 1.0
+    obs[5:11] = torch.tensor([3.0, 1.05, 6.0, 5.0, 4.0, 4.0])  # can0 0.05 off; can1 5 off; can2 anywhere
+    got = features.goal_proximity(obs, g.flatten(), 3)
+    assert got.shape == (3,) and torch.allclose(got, torch.tensor([0.5, features.PROXIMITY_CAP, 0.0]), atol=1e-3)
+    moved = g.clone()
+    moved[:, geo.N_TARGETS:] += torch.tensor([4.0, -3.0])  # targets and objects moved alike: the same reading
+    shifted = obs.clone()
+    shifted[5:11] += torch.tensor([4.0, -3.0]).repeat(3)
+    assert torch.allclose(features.goal_proximity(shifted, moved.flatten(), 3), got, atol=1e-3)
+    r = Recipe(objects=3)
+    r.policy.goal_proximity = True
+    base = build_policy(Recipe(objects=3)).task_policy.trunk[0].in_features
+    assert build_policy(r).task_policy.trunk[0].in_features == base + 3
+    r.policy.held_proximity = True
+    assert build_policy(r).task_policy.trunk[0].in_features == base + 4
+    run = tmp_path / "run"
+    run.mkdir()
+    held_only = Recipe(objects=3)
+    held_only.policy.held_proximity = True
+    torch.save({"recipe": held_only.to_dict(), "policy": {}}, run / "checkpoint.pt")
+    with pytest.raises(ValueError, match="trained with policy.goal_proximity False, the recipe says True"):
+        read_checkpoint(r, run)
+
+
 def tiny_recipe(**over) -> Recipe:
     r = Recipe(objects=1)
     r.collect.episodes_per_round = 2
@@ -307,6 +342,11 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     centre = asdict(recipes["pickplace2d-2obj-tamp-centre-proximity.yaml"])
     assert changed(centre, asdict(recipes["pickplace2d-2obj-tamp-centre.yaml"])) == {("policy", "held_proximity")}
     assert centre["policy"]["held_proximity"]
+    # and with every goal object's proximity too: that key alone on top
+    both = asdict(recipes["pickplace2d-2obj-tamp-centre-goal-proximity.yaml"])
+    assert changed(both, centre) == {("policy", "goal_proximity")} and both["policy"]["goal_proximity"]
+    five = asdict(recipes["pickplace2d-5obj-tamp-goal-proximity.yaml"])
+    assert changed(five, tamp) == {("policy", "goal_proximity")} and five["policy"]["goal_proximity"]
 
 
 def test_recipe_errors_name_file_and_key(tmp_path):
