@@ -609,6 +609,20 @@ def test_shipped_moved_targets_checkpoints_reach_the_edges():
         assert res.success_rate == 1.0 and res.distance_reduced > 90, name
 
 
+def test_shipped_goal_proximity_checkpoint_fails_where_measured_at_the_edges():
+    """The centre-trained policy also reading every goal object's proximity (99.5% on the
+    centre layout, 91.0% at the edges on 200, README). Seeded, edge problems
+    2000000-2000005: 2000000, 2000001 and 2000004 fail, as in the held-out run (a
+    transfer chosen with nothing held, after the first place at the right edge)."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-centre-goal-proximity.pt")
+    assert recipe.env.targets == "centre" and recipe.policy.goal_proximity and recipe.policy.held_proximity
+    failed = []
+    res = evaluate(policy, 2, 6, seed=2_000_000, targets="edges",
+                   on_failure=lambda trace, problem: failed.append(problem.seed))
+    assert failed == [2_000_000, 2_000_001, 2_000_004]
+    assert abs(res.success_rate - 0.5) < 1e-9
+
+
 def test_numpy_policy_follows_the_torch_policy_and_evaluates_alike():
     """Evaluation's NumPy snapshot writes what the torch policy writes, state by state
     along a torch rollout (5 objects, 2 obstacle slots); a batch goes to torch; and
