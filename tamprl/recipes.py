@@ -12,6 +12,7 @@ import yaml
 
 INPUT_SCALES = ("per-entry", "uniform")  # policy.input_scale
 MOTION_INPUTS = ("all", "relative")  # policy.motion_inputs
+TASK_INPUTS = ("all", "relative")  # policy.task_inputs
 
 
 class RecipeError(ValueError):
@@ -92,6 +93,10 @@ class PolicyConfig:
     # checkpoint before this key) or "relative" (the heading and the gripper flag: no
     # position, so targets moved at test time look like those of training).
     motion_inputs: str = "all"
+    # What π_hi reads: "all" (every checkpoint before this key) or "relative" (no
+    # position: the robot, objects and targets only relative to one another,
+    # features.relative_progress, with the positions' input scales zeroed).
+    task_inputs: str = "all"
     # A held object the goal names goes to its goal target: π_hi acts so at any logits
     # (features.held_target_rule) and its logits get a fixed bias there
     # (features.target_prior); false: the target slot is learned alone. The
@@ -377,10 +382,14 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if recipe.policy.motion_inputs not in MOTION_INPUTS:
         raise RecipeError(f"{path}: policy.motion_inputs must be one of {', '.join(MOTION_INPUTS)}, "
                           f"got {recipe.policy.motion_inputs!r}")
+    if recipe.policy.task_inputs not in TASK_INPUTS:
+        raise RecipeError(f"{path}: policy.task_inputs must be one of {', '.join(TASK_INPUTS)}, "
+                          f"got {recipe.policy.task_inputs!r}")
     if recipe.policy.kind != "hierarchical" and (recipe.policy.motion_inputs != "all" or recipe.policy.target_prior
+                                                 or recipe.policy.task_inputs != "all"
                                                  or recipe.policy.held_proximity or recipe.policy.goal_proximity):
-        raise RecipeError(f"{path}: policy.motion_inputs, policy.target_prior, policy.held_proximity and "
-                          f"policy.goal_proximity shape π_lo "
+        raise RecipeError(f"{path}: policy.motion_inputs, policy.task_inputs, policy.target_prior, "
+                          f"policy.held_proximity and policy.goal_proximity shape π_lo "
                           f"and π_hi, which only policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
     if not isinstance(recipe.policy.obstacles, int) or not 0 <= recipe.policy.obstacles <= 4:
         raise RecipeError(f"{path}: policy.obstacles must be an integer from 0 to 4 (nearest other objects "

@@ -59,9 +59,11 @@ def build_policy(recipe: Recipe):
     task = TaskPolicy(
         obs_dim(n), goal_dim(n), len(features.SCHEMA_NAMES), (n, geo.N_TARGETS), features.SLOT_USED,
         tuple(recipe.policy.task_hidden),
-        goal_features=(extra := features.TaskFeatures(n, recipe.policy.held_proximity, recipe.policy.goal_proximity)),
+        goal_features=(extra := features.TaskFeatures(n, recipe.policy.held_proximity, recipe.policy.goal_proximity,
+                                                      relative=recipe.policy.task_inputs == "relative")),
         goal_features_dim=extra.dim,
-        input_scales=sc and [sc["observation"], sc["goal"]],
+        input_scales=(features.relative_task_scales(n, sc is not None) if extra.relative
+                      else sc and [sc["observation"], sc["goal"]]),
         logit_prior=(lambda o, g: features.target_prior(o, g, n)) if recipe.policy.target_prior else None,
         slot_rule=(lambda o, g, t, p: features.held_target_rule(o, g, t, p, n)) if recipe.policy.target_prior else None,
     )
@@ -226,7 +228,7 @@ def read_checkpoint(recipe: Recipe, run_dir: str | Path) -> dict | None:
         raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {recipe.objects}")
     saved_policy = _with_legacy_defaults(state.get("recipe", {}))["policy"]
     defaults = PolicyConfig()
-    for key in ("input_scale", "motion_inputs", "target_prior", "held_proximity", "goal_proximity"):  # they change what the weights mean
+    for key in ("input_scale", "motion_inputs", "task_inputs", "target_prior", "held_proximity", "goal_proximity"):  # they change what the weights mean
         saved, now = saved_policy.get(key, getattr(defaults, key)), getattr(recipe.policy, key)
         if saved != now:
             raise ValueError(f"{ck}: the policy was trained with policy.{key} {saved!r}, the recipe says "

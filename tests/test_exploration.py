@@ -222,6 +222,8 @@ def test_a_stall_ends_the_rollout_and_requests_the_stalled_state(node_with):
     ("recipes/pickplace2d-2obj-tamp-centre.yaml", []),  # target prior and the held-target rule
     ("recipes/pickplace2d-5obj-task-proximity.yaml", []),  # the held object's proximity feature
     ("recipes/pickplace2d-2obj-tamp-centre-goal-proximity.yaml", []),  # and every goal object's
+    ("recipes/pickplace2d-2obj-tamp-centre-relative.yaml", []),  # π_hi without positions
+    ("recipes/pickplace2d-5obj-tamp-proximity.yaml", ["policy.task_inputs=relative", "policy.input_scale=per-entry"]),
 ])
 def test_numpy_task_step_matches_the_torch_module(recipe_file, overrides):
     """The exploration node's NumPy π_hi gives the torch module's logits and choice on

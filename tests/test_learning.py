@@ -186,6 +186,58 @@ def test_goal_proximity_reads_which_goal_objects_are_done(tmp_path):
         read_checkpoint(r, run)
 
 
+def test_relative_task_inputs_read_no_position(tmp_path):
+    """policy.task_inputs: relative: π_hi's logits do not change when the robot, the
+    objects and the targets all move by one offset (what moving the targets to the edges
+    does to a state seen in training, up to the walls), and do change with the robot
+    alone; the input width is that of relative_progress; the key is checked on resume."""
+    from tensordict import TensorDict
+
+    from tamprl.domains.pickplace2d.env import encode_goal, obs_dim
+    from tamprl.train import read_checkpoint
+
+    n = 3
+    for scale in ("uniform", "per-entry"):
+        r = Recipe(objects=n)
+        r.policy.task_inputs, r.policy.input_scale, r.policy.goal_proximity = "relative", scale, True
+        torch.manual_seed(0)
+        task = build_policy(r).eval().task_policy
+        base = Recipe(objects=n)
+        base.policy.input_scale, base.policy.goal_proximity = scale, True
+        assert task.trunk[0].in_features == build_policy(base).task_policy.trunk[0].in_features + 3 * n
+        obs = torch.zeros(obs_dim(n))
+        obs[:4] = torch.tensor([1.0, -2.0, 0.6, 0.8])
+        obs[5:5 + 2 * n] = torch.tensor([3.0, 1.0, -4.0, 2.0, 0.5, -3.0])
+        goal = torch.from_numpy(encode_goal({"can0": "targ1", "can2": "targ4"}, n))
+        shift = torch.tensor([4.0, -1.5])
+
+        def logits(o, g):
+            return task.logits(TensorDict({keys.OBSERVATION: o, keys.GOAL: g}, batch_size=[]))
+
+        moved_obs, moved_goal = obs.clone(), goal.clone().reshape(n, geo.N_TARGETS + 2)
+        moved_obs[:2] += shift
+        moved_obs[5:5 + 2 * n] += shift.repeat(n)
+        named = moved_goal[:, : geo.N_TARGETS].sum(-1) > 0.5
+        moved_goal[named, geo.N_TARGETS:] += shift
+        with torch.no_grad():
+            want = logits(obs, goal)
+            assert torch.allclose(logits(moved_obs, moved_goal.flatten()), want, atol=1e-5), scale
+            robot_only = obs.clone()
+            robot_only[:2] += shift
+            assert not torch.allclose(logits(robot_only, goal), want, atol=1e-3), scale
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("objects: 2\npolicy:\n  task_inputs: polar\n")
+    with pytest.raises(RecipeError, match="policy.task_inputs must be one of all, relative, got 'polar'"):
+        load_recipe(bad)
+    run = tmp_path / "run"
+    run.mkdir()
+    torch.save({"recipe": Recipe(objects=n).to_dict(), "policy": {}}, run / "checkpoint.pt")
+    r = Recipe(objects=n)
+    r.policy.task_inputs = "relative"
+    with pytest.raises(ValueError, match="trained with policy.task_inputs 'all', the recipe says 'relative'"):
+        read_checkpoint(r, run)
+
+
 def tiny_recipe(**over) -> Recipe:
     r = Recipe(objects=1)
     r.collect.episodes_per_round = 2
@@ -345,6 +397,8 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     # and with every goal object's proximity too: that key alone on top
     both = asdict(recipes["pickplace2d-2obj-tamp-centre-goal-proximity.yaml"])
     assert changed(both, centre) == {("policy", "goal_proximity")} and both["policy"]["goal_proximity"]
+    rel = asdict(recipes["pickplace2d-2obj-tamp-centre-relative.yaml"])
+    assert changed(rel, both) == {("policy", "task_inputs")} and rel["policy"]["task_inputs"] == "relative"
     five = asdict(recipes["pickplace2d-5obj-tamp-goal-proximity.yaml"])
     assert changed(five, tamp) == {("policy", "goal_proximity")} and five["policy"]["goal_proximity"]
 

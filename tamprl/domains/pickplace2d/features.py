@@ -217,20 +217,70 @@ def goal_proximity(observation: torch.Tensor, goal: torch.Tensor, n_objects: int
     return ratio * named
 
 
-class TaskFeatures:
-    """What π_hi gets besides the observation and the goal: :func:`goal_progress` and
-    :func:`held_target`, then :func:`held_proximity` with ``held_proximity`` and
-    :func:`goal_proximity` with ``goal_proximity`` (the recipe's ``policy.`` keys of
-    the same names). A class, not a closure, so the NumPy mirror can read the options."""
+# Length (world units) at which relative_progress's saturating lengths read 0.5.
+RELATIVE_LENGTH = 3.0
 
-    def __init__(self, n_objects: int, held_proximity: bool = False, goal_proximity: bool = False):
+
+def relative_progress(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """(..., 6 n): per object, the unit direction to its goal target and the length as
+    d / (d + RELATIVE_LENGTH) (all zero for an object the goal leaves out), then the
+    unit direction from the robot to it in the robot frame and that length likewise.
+
+    Why (``policy.task_inputs: relative``, in place of :func:`goal_progress`): with the
+    targets moved to the edges, π_hi's failures came right after the first place at an
+    edge target, in states it reads through positions never seen in training. These
+    are the same under any shift of robot, objects and targets together, and the
+    lengths saturate, so a longer way across the free space than in training is still
+    a familiar input."""
+    robot = observation[..., :2]
+    c, s = observation[..., 2:3], observation[..., 3:4]
+    objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
+    g = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))
+    has_goal = g[..., : geo.N_TARGETS].sum(-1, keepdim=True)
+    disp = (g[..., geo.N_TARGETS :] - objs) * has_goal
+    d = torch.sqrt((disp * disp).sum(-1, keepdim=True) + 1e-8)
+    to_target = torch.cat([disp / d, d / (d + RELATIVE_LENGTH)], -1) * has_goal
+    dx, dy, dist = _robot_frame(objs - robot[..., None, :], c, s)
+    to_object = torch.stack([dx / dist, dy / dist, dist / (dist + RELATIVE_LENGTH)], -1)
+    return torch.cat([to_target, to_object], -1).flatten(-2)
+
+
+def relative_task_scales(n_objects: int, per_entry: bool) -> list[torch.Tensor]:
+    """π_hi's input scales (observation, goal) with ``policy.task_inputs: relative``:
+    those of ``policy.input_scale`` with every position zeroed (the robot's, the
+    objects', the goal's targets'), so only the heading, the flags and one-hots and
+    the goal features reach the trunk, at an unchanged input width."""
+    if per_entry:
+        sc = input_scales(n_objects)
+        obs, goal = sc["observation"].clone(), sc["goal"].clone()
+    else:  # policy.input_scale: uniform
+        obs, goal = torch.full((5 + 3 * n_objects,), 0.1), torch.full((n_objects * (geo.N_TARGETS + 2),), 0.1)
+    obs[:2] = 0.0
+    obs[5 : 5 + 2 * n_objects] = 0.0
+    goal = goal.reshape(n_objects, geo.N_TARGETS + 2)
+    goal[:, geo.N_TARGETS :] = 0.0
+    return [obs, goal.flatten()]
+
+
+class TaskFeatures:
+    """What π_hi gets besides the observation and the goal: :func:`goal_progress`
+    (:func:`relative_progress` with ``relative``) and :func:`held_target`, then
+    :func:`held_proximity` with ``held_proximity`` and :func:`goal_proximity` with
+    ``goal_proximity`` (the recipe's ``policy.`` keys; ``relative``:
+    ``policy.task_inputs``). A class, not a closure, so the NumPy mirror can read them."""
+
+    def __init__(self, n_objects: int, held_proximity: bool = False, goal_proximity: bool = False,
+                 relative: bool = False):
         self.n_objects, self.held_proximity, self.goal_proximity = n_objects, held_proximity, goal_proximity
-        self.dim = 3 * n_objects + geo.N_TARGETS + int(held_proximity) + n_objects * int(goal_proximity)
+        self.relative = relative
+        self.dim = ((6 if relative else 3) * n_objects + geo.N_TARGETS + int(held_proximity)
+                    + n_objects * int(goal_proximity))
 
     def __call__(self, observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         n = self.n_objects
         progress = goal_progress(observation, goal, n)
-        parts = [progress, held_target(observation, goal, n)]
+        first = relative_progress(observation, goal, n) if self.relative else progress
+        parts = [first, held_target(observation, goal, n)]
         if self.held_proximity:
             parts.append(held_proximity(observation, goal, n, progress))
         if self.goal_proximity:

@@ -42,6 +42,7 @@ class NumpyTaskStep:
         # policy.held_proximity and policy.goal_proximity: more goal features (features.TaskFeatures)
         extra = task_policy.goal_features
         self.proximity, self.goal_proximity = extra.held_proximity, extra.goal_proximity
+        self.relative = extra.relative  # policy.task_inputs: relative (features.relative_progress)
         if task_policy.trunk[0].in_features != obs_dim(n_objects) + goal_dim(n_objects) + extra.dim:
             raise ValueError(f"π_hi's first layer takes {task_policy.trunk[0].in_features} inputs, not the "
                              f"{obs_dim(n_objects) + goal_dim(n_objects) + extra.dim} of {n_objects} objects' features")
@@ -54,6 +55,17 @@ class NumpyTaskStep:
         held = obs[5 + 2 * n: 5 + 3 * n]
         return held @ g[:, : geo.N_TARGETS]
 
+    def _relative(self, obs: np.ndarray, disp: np.ndarray, dist: np.ndarray, has_goal: np.ndarray) -> np.ndarray:
+        """:func:`features.relative_progress` from :meth:`logits`'s displacements."""
+        n, length = self.n_objects, np.float32(features.RELATIVE_LENGTH)
+        to_target = np.concatenate([disp / dist, dist / (dist + length)], -1) * has_goal
+        rel = obs[5: 5 + 2 * n].reshape(n, 2) - obs[:2]
+        c, s = obs[2], obs[3]
+        dx, dy = c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]
+        d = np.sqrt(dx * dx + dy * dy + np.float32(1e-8))
+        to_object = np.stack([dx / d, dy / d, d / (d + length)], -1)
+        return np.concatenate([to_target, to_object], -1).ravel()
+
     def logits(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """:meth:`TaskPolicy.logits` for one state: (n_types (1 + sum(slot_sizes)),)."""
         n = self.n_objects
@@ -63,7 +75,8 @@ class NumpyTaskStep:
         disp = (g[:, geo.N_TARGETS:] - objs) * has_goal
         dist = np.sqrt((disp * disp).sum(-1, keepdims=True) + np.float32(1e-8))
         held_targ = self._held_target(obs, g)
-        parts = [obs * self.obs_scale, goal * self.goal_scale, np.concatenate([disp, dist], -1).ravel(), held_targ]
+        progress = self._relative(obs, disp, dist, has_goal) if self.relative else np.concatenate([disp, dist], -1).ravel()
+        parts = [obs * self.obs_scale, goal * self.goal_scale, progress, held_targ]
         ratio = np.minimum(dist[:, 0] / np.float32(features.PROXIMITY_TOL), np.float32(features.PROXIMITY_CAP))
         if self.proximity:  # features.held_proximity, from the same distances
             w = obs[5 + 2 * n: 5 + 3 * n] * (has_goal[:, 0] > 0.5)
