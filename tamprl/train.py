@@ -228,7 +228,8 @@ def read_checkpoint(recipe: Recipe, run_dir: str | Path) -> dict | None:
         raise ValueError(f"{ck}: checkpoint is for {state['recipe']['objects']} objects, recipe says {recipe.objects}")
     saved_policy = _with_legacy_defaults(state.get("recipe", {}))["policy"]
     defaults = PolicyConfig()
-    for key in ("input_scale", "motion_inputs", "task_inputs", "target_prior", "held_proximity", "goal_proximity"):  # they change what the weights mean
+    # the keys that change what the weights mean
+    for key in ("input_scale", "motion_inputs", "task_inputs", "target_prior", "held_proximity", "goal_proximity"):
         saved, now = saved_policy.get(key, getattr(defaults, key)), getattr(recipe.policy, key)
         if saved != now:
             raise ValueError(f"{ck}: the policy was trained with policy.{key} {saved!r}, the recipe says "
