@@ -641,6 +641,18 @@ def test_shipped_matched_ablation_arms_evaluate():
         assert abs(res.success_rate - (6 - len(want_failed)) / 6) < 1e-9
 
 
+def test_shipped_5_object_goal_proximity_checkpoint_evaluates():
+    """The tamp arm with every goal object's proximity too (88.0% on 400 held out against
+    the shipped tamp policy's 89.75%, README). Seeded, problems 2000000-2000005: only
+    2000004 fails (a grasp after a push), as in the held-out run."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-tamp-goal-proximity.pt")
+    assert recipe.objects == 5 and recipe.policy.goal_proximity and recipe.policy.held_proximity
+    assert recipe.feedback.motion and recipe.feedback.task
+    failed = []
+    res = evaluate(policy, 5, 6, seed=2_000_000, on_failure=lambda trace, problem: failed.append(problem.seed))
+    assert failed == [2_000_004] and abs(res.success_rate - 5 / 6) < 1e-9
+
+
 def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
     """The policy trained on goals naming 1, 2 or 4 of 4 objects (62.0% on 200 goals
     naming 3, README). Seeded: held-out size-3 problems 2000010-2000015 all succeed;
