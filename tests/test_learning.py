@@ -675,6 +675,17 @@ def test_shipped_moved_targets_checkpoints_reach_the_edges():
         assert res.success_rate == 1.0 and res.distance_reduced > 90, name
 
 
+def test_shipped_relative_task_inputs_checkpoint_reaches_the_edges():
+    """The centre-trained policy with π_hi reading no absolute position (100% of 200 at
+    the edges, README). Seeded: the edge problems the goal-proximity policy fails
+    (2000000, 2000001, 2000004) succeed, with the rest of 2000000-2000005."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-centre-relative.pt")
+    assert recipe.env.targets == "centre" and recipe.policy.task_inputs == "relative"
+    assert recipe.policy.motion_inputs == "relative" and recipe.policy.goal_proximity
+    res = evaluate(policy, 2, 6, seed=2_000_000, targets="edges")
+    assert res.success_rate == 1.0 and res.distance_reduced > 90
+
+
 def test_shipped_goal_proximity_checkpoint_fails_where_measured_at_the_edges():
     """The centre-trained policy also reading every goal object's proximity (99.5% on the
     centre layout, 91.0% at the edges on 200, README). Seeded, edge problems
