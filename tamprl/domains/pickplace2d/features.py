@@ -13,6 +13,7 @@ import torch
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.domain import parse_action
 from tamprl.domains.pickplace2d.symbolic import target_names
+from tamprl.policies.mlp import POSITION_SCALE
 
 SCHEMA_NAMES = ("moveto-and-grasp", "transfer", "place-and-retreat")
 SCHEMA_INDEX = {n: i for i, n in enumerate(SCHEMA_NAMES)}
@@ -221,7 +222,8 @@ def goal_proximity(observation: torch.Tensor, goal: torch.Tensor, n_objects: int
 RELATIVE_LENGTH = 3.0
 
 
-def relative_progress(observation: torch.Tensor, goal: torch.Tensor, n_objects: int) -> torch.Tensor:
+def relative_progress(observation: torch.Tensor, goal: torch.Tensor, n_objects: int,
+                      progress: torch.Tensor | None = None) -> torch.Tensor:
     """(..., 6 n): per object, the unit direction to its goal target and the length as
     d / (d + RELATIVE_LENGTH) (all zero for an object the goal leaves out), then the
     unit direction from the robot to it in the robot frame and that length likewise.
@@ -231,14 +233,15 @@ def relative_progress(observation: torch.Tensor, goal: torch.Tensor, n_objects: 
     edge target, in states it reads through positions never seen in training. These
     are the same under any shift of robot, objects and targets together, and the
     lengths saturate, so a longer way across the free space than in training is still
-    a familiar input."""
+    a familiar input. ``progress``: :func:`goal_progress` of the same state, when the
+    caller has it."""
+    if progress is None:
+        progress = goal_progress(observation, goal, n_objects)
     robot = observation[..., :2]
     c, s = observation[..., 2:3], observation[..., 3:4]
     objs = observation[..., 5 : 5 + 2 * n_objects].unflatten(-1, (n_objects, 2))
-    g = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))
-    has_goal = g[..., : geo.N_TARGETS].sum(-1, keepdim=True)
-    disp = (g[..., geo.N_TARGETS :] - objs) * has_goal
-    d = torch.sqrt((disp * disp).sum(-1, keepdim=True) + 1e-8)
+    has_goal = goal.unflatten(-1, (n_objects, geo.N_TARGETS + 2))[..., : geo.N_TARGETS].sum(-1, keepdim=True)
+    disp, d = progress.unflatten(-1, (n_objects, 3)).split([2, 1], -1)
     to_target = torch.cat([disp / d, d / (d + RELATIVE_LENGTH)], -1) * has_goal
     dx, dy, dist = _robot_frame(objs - robot[..., None, :], c, s)
     to_object = torch.stack([dx / dist, dy / dist, dist / (dist + RELATIVE_LENGTH)], -1)
@@ -254,7 +257,8 @@ def relative_task_scales(n_objects: int, per_entry: bool) -> list[torch.Tensor]:
         sc = input_scales(n_objects)
         obs, goal = sc["observation"].clone(), sc["goal"].clone()
     else:  # policy.input_scale: uniform
-        obs, goal = torch.full((5 + 3 * n_objects,), 0.1), torch.full((n_objects * (geo.N_TARGETS + 2),), 0.1)
+        obs = torch.full((5 + 3 * n_objects,), POSITION_SCALE)
+        goal = torch.full((n_objects * (geo.N_TARGETS + 2),), POSITION_SCALE)
     obs[:2] = 0.0
     obs[5 : 5 + 2 * n_objects] = 0.0
     goal = goal.reshape(n_objects, geo.N_TARGETS + 2)
@@ -279,7 +283,7 @@ class TaskFeatures:
     def __call__(self, observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         n = self.n_objects
         progress = goal_progress(observation, goal, n)
-        first = relative_progress(observation, goal, n) if self.relative else progress
+        first = relative_progress(observation, goal, n, progress) if self.relative else progress
         parts = [first, held_target(observation, goal, n)]
         if self.held_proximity:
             parts.append(held_proximity(observation, goal, n, progress))
