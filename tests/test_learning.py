@@ -401,6 +401,8 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     assert changed(rel, both) == {("policy", "task_inputs")} and rel["policy"]["task_inputs"] == "relative"
     five = asdict(recipes["pickplace2d-5obj-tamp-goal-proximity.yaml"])
     assert changed(five, tamp) == {("policy", "goal_proximity")} and five["policy"]["goal_proximity"]
+    five_rel = asdict(recipes["pickplace2d-5obj-tamp-relative.yaml"])
+    assert changed(five_rel, five) == {("policy", "task_inputs")} and five_rel["policy"]["task_inputs"] == "relative"
 
 
 def test_recipe_errors_name_file_and_key(tmp_path):
