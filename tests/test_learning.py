@@ -401,6 +401,10 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     assert changed(rel, both) == {("policy", "task_inputs")} and rel["policy"]["task_inputs"] == "relative"
     five = asdict(recipes["pickplace2d-5obj-tamp-goal-proximity.yaml"])
     assert changed(five, tamp) == {("policy", "goal_proximity")} and five["policy"]["goal_proximity"]
+    # PPO at 5 objects: the 2-object PPO recipe on the 5-object env, with the longer budget
+    ppo2, ppo5 = (asdict(recipes[f"pickplace2d-{n}obj-ppo.yaml"]) for n in (2, 5))
+    assert changed(ppo5, ppo2) == {("objects", None), ("train", "time_budget_min"), ("eval", "episodes")}
+    assert ppo5["train"]["time_budget_min"] >= 90 and ppo5["train"]["algorithm"] == "ppo"
     five_rel = asdict(recipes["pickplace2d-5obj-tamp-relative.yaml"])
     assert changed(five_rel, five) == {("policy", "task_inputs")} and five_rel["policy"]["task_inputs"] == "relative"
 
