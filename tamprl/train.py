@@ -148,7 +148,7 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
     ``goal_sizes``: goals that name only some objects; ``targets``: the target layout
     (see ``sample_problem``: the generalization tests). ``on_failure(trace, problem)``
     sees each failed episode's ``failures.EpisodeTrace`` (failure analysis,
-    ``tools/failures_2d.py``). ``numpy``: a hierarchical policy runs as a NumPy
+    ``tools/failures_2d.py``), None for a policy without abstract actions (flat, PPO). ``numpy``: a hierarchical policy runs as a NumPy
     snapshot (``policy_numpy``: one state a step, faster); false: through its torch
     modules."""
     if numpy and isinstance(policy, HierarchicalPolicy):
@@ -171,7 +171,9 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
             roll = env.rollout(env.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
             ok, steps = bool(roll["next", keys.SUCCESS].any()), roll.shape[0]
             xy = roll["next", keys.OBSERVATION][:, :2].numpy()
-            trace = EpisodeTrace.from_rollout(roll) if on_failure is not None and not ok else None
+            # flat and PPO policies choose no abstract action: nothing to trace
+            traced = on_failure is not None and not ok and keys.TASK in roll.keys()
+            trace = EpisodeTrace.from_rollout(roll) if traced else None
         succ += ok
         if not ok and on_failure is not None:
             on_failure(trace, env.problem)

@@ -1,6 +1,7 @@
-"""The PPO baseline: TorchRL's ClipPPOLoss on the same env with the dense reward."""
+"""The baselines: PPO (TorchRL's ClipPPOLoss on the same env with the dense reward) and flat imitation."""
 
 import numpy as np
+import pytest
 import torch
 
 from tamprl.data import keys
@@ -44,3 +45,29 @@ def test_ppo_trains_checkpoints_and_resumes(tmp_path):
     more = load_recipe("recipes/pickplace2d-1obj-ppo.yaml", overrides[1:] + ["train.rounds=3"])
     again = PPOTrainer(more, tmp_path / "run", progress=False, verbose=False)
     assert again.round == 2 and len(again.run()) == 3
+
+
+
+@pytest.mark.parametrize("name,objects,seed,want_failed", [
+    ("1obj-ppo", 1, 2_000_003, [2_000_003]),  # 49.7% on 300 held out
+    ("2obj-ppo", 2, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
+    ("5obj-ppo", 5, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
+    ("1obj-flat", 1, 2_000_003, [2_000_003, 2_000_004]),  # 11.7% on 300
+    ("2obj-flat", 2, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
+    ("5obj-flat", 5, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
+])
+def test_shipped_baseline_checkpoints_evaluate(name, objects, seed, want_failed):
+    """The shipped baselines of the 2D results table (README): PPO, and flat imitation
+    (one MLP from observation, LIDAR and goal to control). Seeded, 3 held-out problems
+    each: the failures are those of the held-out runs. Neither chooses abstract
+    actions, so ``on_failure`` gets no trace."""
+    policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-{name}.pt")
+    ppo = name.endswith("ppo")
+    assert recipe.objects == objects and recipe.train.algorithm == ("ppo" if ppo else "imitation")
+    assert recipe.policy.kind == ("gaussian" if ppo else "flat")
+    failed = []
+    res = evaluate(policy, objects, 3, seed=seed, on_failure=lambda trace, problem: failed.append((problem.seed, trace)))
+    assert failed == [(s, None) for s in want_failed]
+    assert abs(res.success_rate - (3 - len(want_failed)) / 3) < 1e-9
+    if ppo:  # the dense reward moves objects toward their targets, at 5 objects too
+        assert res.distance_reduced > 10

@@ -23,17 +23,22 @@ def test_reuse_keeps_unchanged_cells_and_drops_changed_checkpoints(tmp_path):
     first = json.loads(out.with_suffix(".json").read_text())
     assert [(r["label"], r["episodes"]) for r in first] == [("no-feedback", 2)]
 
-    _table(out, "assets/checkpoints/pickplace2d-1obj.pt")  # only the new one is evaluated
+    # only the new ones are evaluated, one under a label of its own
+    _table(out, "assets/checkpoints/pickplace2d-1obj.pt", "mine=assets/checkpoints/pickplace2d-1obj-ppo.pt")
     rows = json.loads(out.with_suffix(".json").read_text())
-    assert sorted(r["label"] for r in rows) == ["no-feedback", "tamp-feedback"]
+    assert sorted(r["label"] for r in rows) == ["mine", "no-feedback", "tamp-feedback"]
     assert next(r for r in rows if r["label"] == "no-feedback") == first[0]
-    assert "| no-feedback | " + f"{100 * first[0]['success_rate']:.1f}%" in out.with_suffix(".md").read_text()
+    md = out.with_suffix(".md").read_text()
+    assert "| no-feedback | " + f"{100 * first[0]['success_rate']:.1f}%" in md
+    # the paper's conditions in order, then other labels, then the paper-only HIRO: the same every run
+    order = [line.split(" | ")[0][2:] for line in md.splitlines() if line.startswith("| ") and "---" not in line]
+    assert order[1:] == ["PPO", "flat-IL", "no-feedback", "tamp-feedback", "mine", "HIRO"]
 
     with open(mine, "ab") as f:  # the file changed: its cell is stale
         f.write(b"\0")
     log = _table(out, "assets/checkpoints/pickplace2d-1obj.pt").stdout
     assert "dropped" in log and "changed since" in log
-    assert [r["label"] for r in json.loads(out.with_suffix(".json").read_text())] == ["tamp-feedback"]
+    assert sorted(r["label"] for r in json.loads(out.with_suffix(".json").read_text())) == ["mine", "tamp-feedback"]
 
 
 def test_plot_runs_reads_run_dirs_histories_and_checkpoints(tmp_path):

@@ -95,8 +95,11 @@ def main() -> None:
     if args.reuse:
         rows = _reused(out.with_suffix(".json"), rows, {**settings, "episodes": args.episodes}) + rows
     counts = sorted({r["objects"] for r in rows})
-    labels = sorted({r["label"] for r in rows} | {k for k in PAPER if any(n in PAPER[k] for n in counts)},
-                    key=lambda x: ORDER.index(x) if x in ORDER else len(ORDER))
+    measured = {r["label"] for r in rows}
+    # the paper's conditions in ORDER, then other labels by name, then rows of paper figures only:
+    # a total order, so the table does not depend on set iteration (string hashing varies per process)
+    labels = sorted(measured | {k for k in PAPER if any(n in PAPER[k] for n in counts)},
+                    key=lambda x: (ORDER.index(x) if x in ORDER else len(ORDER), x not in measured, x))
     head = "| method | " + " | ".join(f"{n} obj: succ. (paper) | dist. (paper) | train min" for n in counts) + " |"
     goals = f"goals naming {args.goal_sizes} objects" if args.goal_sizes else "full goals"
     lines = [f"Held-out problems: {args.episodes} per cell, seeds {args.seed}.., {goals}, targets {args.targets}.", "",
