@@ -148,9 +148,9 @@ def evaluate(policy, n_objects: int, episodes: int, seed: int, progress: bool = 
     ``goal_sizes``: goals that name only some objects; ``targets``: the target layout
     (see ``sample_problem``: the generalization tests). ``on_failure(trace, problem)``
     sees each failed episode's ``failures.EpisodeTrace`` (failure analysis,
-    ``tools/failures_2d.py``), None for a policy without abstract actions (flat, PPO). ``numpy``: a hierarchical policy runs as a NumPy
-    snapshot (``policy_numpy``: one state a step, faster); false: through its torch
-    modules."""
+    ``tools/failures_2d.py``), None for a policy without abstract actions (flat,
+    PPO). ``numpy``: a hierarchical policy runs as a NumPy snapshot
+    (``policy_numpy``: one state a step, faster); false: through its torch modules."""
     if numpy and isinstance(policy, HierarchicalPolicy):
         from tamprl.domains.pickplace2d.policy_numpy import NumpyHierarchicalPolicy
 

@@ -47,7 +47,6 @@ def test_ppo_trains_checkpoints_and_resumes(tmp_path):
     assert again.round == 2 and len(again.run()) == 3
 
 
-
 @pytest.mark.parametrize("name,objects,seed,want_failed", [
     ("1obj-ppo", 1, 2_000_003, [2_000_003]),  # 49.7% on 300 held out
     ("2obj-ppo", 2, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
