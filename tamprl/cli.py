@@ -102,7 +102,7 @@ def _train_main(argv: list[str]) -> int:
         prog="tamprl train",
         description="Collect TAMP supervision, train π_hi and π_lo, evaluate on held-out problems.",
     )
-    parser.add_argument("recipe", help="recipe YAML, e.g. recipes/smoke.yaml")
+    parser.add_argument("recipe", help="recipe YAML, e.g. recipes/pickplace2d/smoke.yaml")
     parser.add_argument("--out", required=True, metavar="RUN_DIR", help="run folder (resumed if it holds a checkpoint)")
     parser.add_argument("overrides", nargs="*", help="key=value overrides, e.g. train.rounds=5")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")

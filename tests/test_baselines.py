@@ -30,7 +30,7 @@ def test_ppo_trains_checkpoints_and_resumes(tmp_path):
     from tamprl.baselines.ppo import PPOTrainer
 
     overrides = ["train.rounds=2", "ppo.frames_per_round=256", "ppo.epochs=2", "eval.episodes=2", "collect.workers=1"]
-    recipe = load_recipe("recipes/pickplace2d-1obj-ppo.yaml", overrides)
+    recipe = load_recipe("recipes/pickplace2d/1obj-ppo.yaml", overrides)
     trainer = PPOTrainer(recipe, tmp_path / "run", progress=False, verbose=False)
     before = [p.detach().clone() for p in trainer.policy.parameters()]
     hist = trainer.run()
@@ -42,7 +42,7 @@ def test_ppo_trains_checkpoints_and_resumes(tmp_path):
     a, b = evaluate(policy, 1, 2, 5), evaluate(trainer.policy, 1, 2, 5)  # the same seeded rollouts
     assert (a.success_rate, a.distance_reduced) == (b.success_rate, b.distance_reduced)
     assert all(torch.equal(a, b) for a, b in zip(policy.state_dict().values(), trainer.policy.state_dict().values()))
-    more = load_recipe("recipes/pickplace2d-1obj-ppo.yaml", overrides[1:] + ["train.rounds=3"])
+    more = load_recipe("recipes/pickplace2d/1obj-ppo.yaml", overrides[1:] + ["train.rounds=3"])
     again = PPOTrainer(more, tmp_path / "run", progress=False, verbose=False)
     assert again.round == 2 and len(again.run()) == 3
 
@@ -60,7 +60,7 @@ def test_shipped_baseline_checkpoints_evaluate(name, objects, seed, want_failed)
     (one MLP from observation, LIDAR and goal to control). Seeded, 3 held-out problems
     each: the failures are those of the held-out runs. Neither chooses abstract
     actions, so ``on_failure`` gets no trace."""
-    policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-{name}.pt")
+    policy, recipe = load_policy(f"assets/checkpoints/pickplace2d/{name}.pt")
     ppo = name.endswith("ppo")
     assert recipe.objects == objects and recipe.train.algorithm == ("ppo" if ppo else "imitation")
     assert recipe.policy.kind == ("gaussian" if ppo else "flat")

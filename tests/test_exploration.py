@@ -14,7 +14,7 @@ from tamprl.nodes import ExplorationNode, PriorityQueue, WeightStore
 from tamprl.objectives import TaskImitationLoss
 from tamprl.train import load_policy
 
-CKPT = "assets/checkpoints/pickplace2d-2obj-nofeedback.pt"
+CKPT = "assets/checkpoints/pickplace2d/2obj-nofeedback.pt"
 
 
 def test_monitor_reads_pre_and_postconditions_off_the_state():
@@ -217,13 +217,13 @@ def test_a_stall_ends_the_rollout_and_requests_the_stalled_state(node_with):
 
 
 @pytest.mark.parametrize("recipe_file, overrides", [
-    ("recipes/pickplace2d-5obj-nofeedback.yaml", []),  # uniform scales
-    ("recipes/pickplace2d-5obj-nofeedback.yaml", ["policy.input_scale=per-entry"]),
-    ("recipes/pickplace2d-2obj-tamp-centre.yaml", []),  # target prior and the held-target rule
-    ("recipes/pickplace2d-5obj-task-proximity.yaml", []),  # the held object's proximity feature
-    ("recipes/pickplace2d-2obj-tamp-centre-goal-proximity.yaml", []),  # and every goal object's
-    ("recipes/pickplace2d-2obj-tamp-centre-relative.yaml", []),  # π_hi without positions
-    ("recipes/pickplace2d-5obj-tamp-proximity.yaml", ["policy.task_inputs=relative", "policy.input_scale=per-entry"]),
+    ("recipes/pickplace2d/5obj-noprox-nofeedback.yaml", []),  # uniform scales
+    ("recipes/pickplace2d/5obj-noprox-nofeedback.yaml", ["policy.input_scale=per-entry"]),
+    ("recipes/pickplace2d/2obj-centre.yaml", []),  # target prior and the held-target rule
+    ("recipes/pickplace2d/5obj-task.yaml", []),  # the held object's proximity feature
+    ("recipes/pickplace2d/2obj-centre-goal-proximity.yaml", []),  # and every goal object's
+    ("recipes/pickplace2d/2obj-centre-relative.yaml", []),  # π_hi without positions
+    ("recipes/pickplace2d/5obj.yaml", ["policy.task_inputs=relative", "policy.input_scale=per-entry"]),
 ])
 def test_numpy_task_step_matches_the_torch_module(recipe_file, overrides):
     """The exploration node's NumPy π_hi gives the torch module's logits and choice on

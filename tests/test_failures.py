@@ -10,7 +10,7 @@ def test_failures_tool_names_how_known_episodes_fail():
     # Seeds 2000075-2000077 with the shipped 2-object tamp-feedback policy: 75 pushes
     # both objects into the wall on its way to the first and never grasps it; 76
     # succeeds; 77 flips between placing the first object and going for the second.
-    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d-2obj-tampfeedback.pt",
+    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d/2obj-tamp-early.pt",
                           "--episodes", "3", "--seed", "2000075", "--json"], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     res = json.loads(out.stdout.strip().splitlines()[-1])
@@ -47,7 +47,7 @@ def test_failures_tool_says_whose_fault_a_stuck_transfer_is():
     # object sits 0.02 from its target (transfer done) and π_hi never switches to place;
     # 22 flips the transfer's object slot between two objects; in 24 π_lo stalls 1.0
     # short of the target, in 25 0.29 short; 20, 21 and 23 succeed.
-    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d-5obj-tampfeedback.pt",
+    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d/5obj-tamp-early.pt",
                           "--episodes", "7", "--seed", "2000019", "--json"], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     res = json.loads(out.stdout.strip().splitlines()[-1])
@@ -70,7 +70,7 @@ def test_failures_tool_says_whose_fault_a_stuck_transfer_is():
 def test_failures_tool_takes_held_out_goal_sizes():
     # The shipped full-goal 5-object policy, given goals that name 2 of the objects
     # (seeds 2000000-2000001, inspected): both fail, each goal naming 2 objects.
-    tool = [sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d-5obj-tampfeedback.pt"]
+    tool = [sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d/5obj-tamp-early.pt"]
     out = subprocess.run([*tool, "--episodes", "2", "--seed", "2000000", "--goal-sizes", "2", "--json"],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
@@ -87,7 +87,7 @@ def test_failures_tool_replans_from_where_a_failed_episode_ended():
     # stands still before re-grasping can3, and the solver plans from there and the
     # plan works in MuJoCo; 2000025 stands still too, but after refinement failures
     # have named obstructions FF finds no task plan: a dead end for the teacher too.
-    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d-5obj-task-proximity.pt",
+    out = subprocess.run([sys.executable, "tools/failures_2d.py", "assets/checkpoints/pickplace2d/5obj-task.pt",
                           "--episodes", "6", "--seed", "2000020", "--replan", "--json"],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
@@ -102,7 +102,7 @@ def test_paired_tool_compares_arms_on_the_same_seeds(tmp_path):
     # feedback fails 2000028, no feedback 2000025 and 2000028 (test_learning holds these).
     files = {}
     for arm in ("motion", "nofeedback"):
-        out = subprocess.run([sys.executable, "tools/failures_2d.py", f"assets/checkpoints/pickplace2d-5obj-{arm}-proximity.pt",
+        out = subprocess.run([sys.executable, "tools/failures_2d.py", f"assets/checkpoints/pickplace2d/5obj-{arm}.pt",
                               "--episodes", "6", "--seed", "2000023", "--json"], capture_output=True, text=True, timeout=300)
         assert out.returncode == 0, out.stderr[-2000:]
         files[arm] = tmp_path / f"{arm}.json"

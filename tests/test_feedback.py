@@ -25,7 +25,7 @@ def test_resample_spreads_points_along_the_path():
 
 @pytest.fixture(scope="module")
 def warm():
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-nofeedback.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/2obj-nofeedback.pt")
     return PolicyWarmStart(policy, recipe.objects)
 
 
@@ -74,9 +74,9 @@ def test_warm_init_ends_on_the_goal_and_sco_keeps_a_feasible_rollout(warm):
 
 
 @pytest.mark.parametrize("recipe_file, overrides", [
-    ("recipes/pickplace2d-5obj-nofeedback.yaml", ["policy.input_scale=per-entry"]),  # per-entry scales, 2 obstacle slots
-    ("recipes/pickplace2d-2obj-tamp-centre.yaml", []),  # relative inputs: no position, no LIDAR
-    ("recipes/pickplace2d-1obj.yaml", ["policy.obstacles=3", "policy.input_scale=uniform"]),  # padded slots
+    ("recipes/pickplace2d/5obj-noprox-nofeedback.yaml", ["policy.input_scale=per-entry"]),  # per-entry scales, 2 obstacle slots
+    ("recipes/pickplace2d/2obj-centre.yaml", []),  # relative inputs: no position, no LIDAR
+    ("recipes/pickplace2d/1obj-nofeedback.yaml", ["policy.obstacles=3", "policy.input_scale=uniform"]),  # padded slots
 ])
 def test_numpy_motion_step_matches_the_torch_modules(recipe_file, overrides):
     """The warm start's NumPy π_lo gives the torch policy's controls on random states of

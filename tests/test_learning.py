@@ -76,9 +76,9 @@ def test_relative_motion_inputs_ignore_where_the_robot_is(tmp_path):
     torch.save({"recipe": old, "policy": {}}, run / "checkpoint.pt")
     assert read_checkpoint(Recipe(objects=2), run) is not None  # saved before the keys: the defaults
     with pytest.raises(RecipeError, match="policy.motion_inputs must be one of all, relative, got 'none'"):
-        load_recipe("recipes/smoke.yaml", ["policy.motion_inputs=none"])
+        load_recipe("recipes/pickplace2d/smoke.yaml", ["policy.motion_inputs=none"])
     with pytest.raises(RecipeError, match="only policy.kind 'hierarchical' has"):
-        load_recipe("recipes/pickplace2d-1obj-flat.yaml", ["policy.target_prior=true"])
+        load_recipe("recipes/pickplace2d/1obj-flat.yaml", ["policy.target_prior=true"])
 
 
 def test_target_prior_picks_the_held_objects_goal_target():
@@ -341,9 +341,9 @@ def test_motion_loss_recomputes_attention_with_obstacle_slots():
     out["loss_motion"].backward()
     assert policy.motion_policy.nets[0][0].weight.grad.abs().sum() > 0
     with pytest.raises(RecipeError, match="policy.obstacles must be an integer from 0 to 4"):
-        load_recipe("recipes/smoke.yaml", ["policy.obstacles=7"])
+        load_recipe("recipes/pickplace2d/smoke.yaml", ["policy.obstacles=7"])
     with pytest.raises(RecipeError, match="only policy.kind 'hierarchical' has"):
-        load_recipe("recipes/pickplace2d-1obj-flat.yaml", ["policy.obstacles=1"])
+        load_recipe("recipes/pickplace2d/1obj-flat.yaml", ["policy.obstacles=1"])
 
 
 def test_buffer_round_trip_with_plain_torchrl(tmp_path):
@@ -366,46 +366,46 @@ def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     from dataclasses import asdict
     from pathlib import Path
 
-    paths = sorted(Path("recipes").glob("*.yaml"))
+    paths = sorted(Path("recipes").rglob("*.yaml"))
     assert len(paths) >= 20
-    recipes = {p.name: load_recipe(p) for p in paths}  # raises RecipeError, naming the file, on a bad one
-    parent = asdict(recipes["pickplace2d-5obj-task-proximity.yaml"])
+    recipes = {str(p.relative_to("recipes")): load_recipe(p) for p in paths}  # raises RecipeError, naming the file, on a bad one
+    parent = asdict(recipes["pickplace2d/5obj-task.yaml"])
 
     def changed(variant: dict, base: dict = parent) -> set:
         keys_ = {(section, k) for section in base if isinstance(base[section], dict)
                  for k in base[section] if base[section][k] != variant[section][k]}
         return keys_ | {(key, None) for key in base if not isinstance(base[key], dict) and base[key] != variant[key]}
 
-    goon, polish = (asdict(recipes[f"pickplace2d-5obj-task-proximity-{x}.yaml"]) for x in ("goon", "polish"))
+    goon, polish = (asdict(recipes[f"pickplace2d/experiments/5obj-task-{x}.yaml"]) for x in ("goon", "polish"))
     assert changed(goon) == {("exploration", "push_ends_rollout")} and not goon["exploration"]["push_ends_rollout"]
     assert changed(polish) == {("train", "polish_min")} and polish["train"]["polish_min"] == 5
     # the tamp arm of the same: motion feedback on (motion_after only applies with it)
-    tamp = asdict(recipes["pickplace2d-5obj-tamp-proximity.yaml"])
+    tamp = asdict(recipes["pickplace2d/5obj.yaml"])
     assert changed(tamp) == {("feedback", "motion"), ("feedback", "motion_after")} and tamp["feedback"]["motion"]
     # the motion arm: the tamp arm with task feedback off
-    motion = asdict(recipes["pickplace2d-5obj-motion-proximity.yaml"])
+    motion = asdict(recipes["pickplace2d/5obj-motion.yaml"])
     assert changed(motion) == {("feedback", "motion"), ("feedback", "motion_after"), ("feedback", "task")}
     assert motion["feedback"]["motion"] and not motion["feedback"]["task"]
     # the no-feedback arm of the same: both off, the task arm with task feedback off (motion_after
     # is the motion recipe's, inert with motion feedback off)
-    none = asdict(recipes["pickplace2d-5obj-nofeedback-proximity.yaml"])
+    none = asdict(recipes["pickplace2d/5obj-nofeedback.yaml"])
     assert changed(none) == {("feedback", "task"), ("feedback", "motion_after")} and not none["feedback"]["motion"] and not none["feedback"]["task"]
     # the moved-targets recipe with the held object's proximity: that key alone
-    centre = asdict(recipes["pickplace2d-2obj-tamp-centre-proximity.yaml"])
-    assert changed(centre, asdict(recipes["pickplace2d-2obj-tamp-centre.yaml"])) == {("policy", "held_proximity")}
+    centre = asdict(recipes["pickplace2d/2obj-centre-proximity.yaml"])
+    assert changed(centre, asdict(recipes["pickplace2d/2obj-centre.yaml"])) == {("policy", "held_proximity")}
     assert centre["policy"]["held_proximity"]
     # and with every goal object's proximity too: that key alone on top
-    both = asdict(recipes["pickplace2d-2obj-tamp-centre-goal-proximity.yaml"])
+    both = asdict(recipes["pickplace2d/2obj-centre-goal-proximity.yaml"])
     assert changed(both, centre) == {("policy", "goal_proximity")} and both["policy"]["goal_proximity"]
-    rel = asdict(recipes["pickplace2d-2obj-tamp-centre-relative.yaml"])
+    rel = asdict(recipes["pickplace2d/2obj-centre-relative.yaml"])
     assert changed(rel, both) == {("policy", "task_inputs")} and rel["policy"]["task_inputs"] == "relative"
-    five = asdict(recipes["pickplace2d-5obj-tamp-goal-proximity.yaml"])
+    five = asdict(recipes["pickplace2d/experiments/5obj-tamp-goal-proximity.yaml"])
     assert changed(five, tamp) == {("policy", "goal_proximity")} and five["policy"]["goal_proximity"]
     # PPO at 5 objects: the 2-object PPO recipe on the 5-object env, with the longer budget
-    ppo2, ppo5 = (asdict(recipes[f"pickplace2d-{n}obj-ppo.yaml"]) for n in (2, 5))
+    ppo2, ppo5 = (asdict(recipes[f"pickplace2d/{n}obj-ppo.yaml"]) for n in (2, 5))
     assert changed(ppo5, ppo2) == {("objects", None), ("train", "time_budget_min"), ("eval", "episodes")}
     assert ppo5["train"]["time_budget_min"] >= 90 and ppo5["train"]["algorithm"] == "ppo"
-    five_rel = asdict(recipes["pickplace2d-5obj-tamp-relative.yaml"])
+    five_rel = asdict(recipes["pickplace2d/experiments/5obj-tamp-relative.yaml"])
     assert changed(five_rel, five) == {("policy", "task_inputs")} and five_rel["policy"]["task_inputs"] == "relative"
 
 
@@ -422,20 +422,20 @@ def test_recipe_errors_name_file_and_key(tmp_path):
         load_recipe(bad)
     with pytest.raises(RecipeError, match="recipe not found"):
         load_recipe(tmp_path / "nope.yaml")
-    r = load_recipe("recipes/smoke.yaml", ["train.rounds=7", "train.task_lr=0.01"])
+    r = load_recipe("recipes/pickplace2d/smoke.yaml", ["train.rounds=7", "train.task_lr=0.01"])
     assert r.train.rounds == 7 and r.train.task_lr == 0.01
     with pytest.raises(RecipeError, match="policy.input_scale must be one of per-entry, uniform, got 'log'"):
-        load_recipe("recipes/smoke.yaml", ["policy.input_scale=log"])
+        load_recipe("recipes/pickplace2d/smoke.yaml", ["policy.input_scale=log"])
     with pytest.raises(RecipeError, match="gaussian .PPO. policy scales its inputs uniformly"):
-        load_recipe("recipes/pickplace2d-1obj-ppo.yaml", ["policy.input_scale=per-entry"])
+        load_recipe("recipes/pickplace2d/1obj-ppo.yaml", ["policy.input_scale=per-entry"])
     with pytest.raises(RecipeError, match="exploration.stall_steps must be >= 0 and exploration.stall_distance > 0, "
                                           "got 20 and 0.0"):
-        load_recipe("recipes/smoke.yaml", ["exploration.stall_steps=20", "exploration.stall_distance=0"])
+        load_recipe("recipes/pickplace2d/smoke.yaml", ["exploration.stall_steps=20", "exploration.stall_distance=0"])
     with pytest.raises(RecipeError, match=r"planner.clearance must be in \[0, 0.3\) .* got 0.35"):
-        load_recipe("recipes/smoke.yaml", ["planner.clearance=0.35"])
+        load_recipe("recipes/pickplace2d/smoke.yaml", ["planner.clearance=0.35"])
     from tamprl.domains.pickplace2d.predicates import SAFETY
 
-    assert load_recipe("recipes/smoke.yaml").domain_options() == {"clearance": SAFETY}  # the recipe default is the domain's
+    assert load_recipe("recipes/pickplace2d/smoke.yaml").domain_options() == {"clearance": SAFETY}  # the recipe default is the domain's
 
 
 def test_per_entry_input_scale_keeps_flags_and_one_hots(tmp_path):
@@ -528,7 +528,7 @@ def test_eval_rejects_what_is_not_a_checkpoint(tmp_path):
     for path in (junk, tmp_path / "missing.pt"):
         out = subprocess.run([sys.executable, "-m", "tamprl.cli", "eval", str(path)], capture_output=True, text=True)
         assert out.returncode == 2 and str(path.name) in out.stderr and "Traceback" not in out.stderr
-    ck = "assets/checkpoints/pickplace2d-1obj.pt"
+    ck = "assets/checkpoints/pickplace2d/1obj.pt"
     for sizes, why in (("2", "--goal-sizes 2: sizes must lie in 1..1"), ("a,b", "not a list of integers: 'a,b'")):
         out = subprocess.run([sys.executable, "-m", "tamprl.cli", "eval", ck, "--goal-sizes", sizes],
                              capture_output=True, text=True, timeout=120)
@@ -549,7 +549,7 @@ def test_polish_with_empty_buffers_ends_the_run_without_training(tmp_path, capsy
 
 def test_train_cli_overrides_and_bad_recipe(tmp_path):
     run = tmp_path / "run"
-    args = ["train", "recipes/smoke.yaml", "--out", str(run), "train.rounds=1", "collect.episodes_per_round=1",
+    args = ["train", "recipes/pickplace2d/smoke.yaml", "--out", str(run), "train.rounds=1", "collect.episodes_per_round=1",
             "train.steps_per_round=5", "eval.episodes=1", "train.polish_min=0.05", "--quiet"]
     out = subprocess.run([sys.executable, "-m", "tamprl.cli", *args], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
@@ -564,10 +564,10 @@ def test_train_cli_overrides_and_bad_recipe(tmp_path):
     assert out.returncode == 2 and "bad.yaml: unknown key trian" in out.stderr
 
 
-@pytest.mark.parametrize("objects,name", [(1, "1obj-nofeedback"), (2, "2obj-nofeedback"), (2, "2obj-motionfeedback"),
-                                          (2, "2obj-tampfeedback"), (1, "1obj"), (2, "2obj")])
+@pytest.mark.parametrize("objects,name", [(1, "1obj-nofeedback"), (2, "2obj-nofeedback"), (2, "2obj-motion-early"),
+                                          (2, "2obj-tamp-early"), (1, "1obj"), (2, "2obj")])
 def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects, name):
-    policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-{name}.pt")
+    policy, recipe = load_policy(f"assets/checkpoints/pickplace2d/{name}.pt")
     assert recipe.objects == objects and recipe.policy.kind == "hierarchical"
     if name == "2obj":  # the final 2-object policy: obstacle features, trained with the push watch
         assert recipe.policy.obstacles == 2 and recipe.exploration.push_tolerance > 0
@@ -578,7 +578,7 @@ def test_shipped_checkpoint_evaluates_on_a_fresh_clone(objects, name):
 def test_shipped_5_object_checkpoint_evaluates():
     """The interim 5-object tamp-feedback policy (71.5% on 200 held out): these 6
     seeded held-out problems give 4 successes."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-tampfeedback.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/5obj-tamp-early.pt")
     assert recipe.objects == 5 and recipe.feedback.motion and recipe.feedback.task
     res = evaluate(policy, 5, 6, seed=2_000_000)
     assert res.success_rate >= 0.5 and res.distance_reduced > 50
@@ -589,7 +589,7 @@ def test_shipped_final_5_object_checkpoint_evaluates():
     proximity (91.0% on 200 held out from seed 2000000, 90.3% on 300): obstacle features,
     the push watch, push recovery, the stall watch, plans keeping 0.2 off obstacles.
     Seeded: problems 2000042-2000047 give 5 successes (2000047 is one of its failures)."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/5obj.pt")
     assert recipe.objects == 5 and recipe.feedback.motion and recipe.feedback.task
     assert recipe.policy.obstacles == 2 and recipe.policy.held_proximity and recipe.exploration.push_tolerance > 0
     assert recipe.exploration.push_recovery and recipe.exploration.stall_steps == 20
@@ -603,7 +603,7 @@ def test_shipped_5_object_no_feedback_checkpoint_evaluates():
     same recipe as the shipped tamp policy with both feedback loops off. Seeded: problems
     2000000-2000005 give 3 successes; 2000001 and 2000002 are transfers that reach the
     target with π_hi never switching to place, the failure task feedback exists for."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-nofeedback.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/5obj-noprox-nofeedback.pt")
     assert recipe.objects == 5 and not recipe.feedback.motion and not recipe.feedback.task
     assert recipe.policy.obstacles == 2 and recipe.planner.clearance == 0.2
     res = evaluate(policy, 5, 6, seed=2_000_000)
@@ -614,7 +614,7 @@ def test_shipped_5_object_task_feedback_checkpoint_evaluates():
     """The task-feedback arm of the 5-object ablation (86.5% on 200 held out, README):
     the exploration node on, motion feedback off. Seeded: problems 2000004-2000009 give
     5 successes; 2000009 is a transfer that stops 0.51 short of its target."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-task.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/5obj-noprox-task.pt")
     assert recipe.objects == 5 and recipe.feedback.task and not recipe.feedback.motion
     assert recipe.exploration.push_recovery and recipe.exploration.episodes_per_plan == 0.5
     res = evaluate(policy, 5, 6, seed=2_000_004)
@@ -625,7 +625,7 @@ def test_shipped_5_object_proximity_checkpoint_evaluates():
     """The fifth task-feedback run, with policy.held_proximity (90.0% on 200 held out,
     README). Seeded: problems 2000020-2000025 give 4 successes; 2000020 and 2000025 are
     grasps that never close after a push, 800 steps each."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-task-proximity.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/5obj-task.pt")
     assert recipe.objects == 5 and recipe.feedback.task and recipe.policy.held_proximity
     failed = []
     res = evaluate(policy, 5, 6, seed=2_000_020, on_failure=lambda trace, problem: failed.append((problem.seed, len(trace))))
@@ -636,9 +636,9 @@ def test_shipped_matched_ablation_arms_evaluate():
     """The matched 5-object arms without task feedback (README, "The 5-object ablation":
     motion feedback 89.0% on 400 held out, no feedback 85.75%). Seeded, problems
     2000023-2000028: motion feedback fails 2000028, no feedback 2000025 and 2000028."""
-    for name, motion, want_failed in (("motion-proximity", True, [2_000_028]),
-                                      ("nofeedback-proximity", False, [2_000_025, 2_000_028])):
-        policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-5obj-{name}.pt")
+    for name, motion, want_failed in (("motion", True, [2_000_028]),
+                                      ("nofeedback", False, [2_000_025, 2_000_028])):
+        policy, recipe = load_policy(f"assets/checkpoints/pickplace2d/5obj-{name}.pt")
         assert recipe.objects == 5 and recipe.policy.held_proximity and not recipe.feedback.task
         assert recipe.feedback.motion == motion
         failed = []
@@ -651,7 +651,7 @@ def test_shipped_5_object_goal_proximity_checkpoint_evaluates():
     """The tamp arm with every goal object's proximity too (88.0% on 400 held out against
     the shipped tamp policy's 89.75%, README). Seeded, problems 2000000-2000005: only
     2000004 fails (a grasp after a push), as in the held-out run."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-tamp-goal-proximity.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/5obj-tamp-goal-proximity.pt")
     assert recipe.objects == 5 and recipe.policy.goal_proximity and recipe.policy.held_proximity
     assert recipe.feedback.motion and recipe.feedback.task
     failed = []
@@ -663,7 +663,7 @@ def test_shipped_goal_size_checkpoint_solves_a_held_out_size():
     """The policy trained on goals naming 1, 2 or 4 of 4 objects (62.0% on 200 goals
     naming 3, README). Seeded: held-out size-3 problems 2000010-2000015 all succeed;
     the 3-object goals reach the policy as goal vectors with one object all zero."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-4obj-goals124.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/4obj-goals124.pt")
     assert recipe.objects == 4 and recipe.env.goal_sizes == [1, 2, 4]
     res = evaluate(policy, 4, 6, seed=2_000_010, goal_sizes=(3,))
     assert res.success_rate == 1.0 and res.distance_reduced > 75
@@ -674,7 +674,7 @@ def test_shipped_moved_targets_checkpoints_reach_the_edges():
     the edges, README), the second also reading the held object's proximity. Seeded:
     edge problems 2000000-2000005 all succeed."""
     for name, held_proximity in (("centre", False), ("centre-proximity", True)):
-        policy, recipe = load_policy(f"assets/checkpoints/pickplace2d-2obj-{name}.pt")
+        policy, recipe = load_policy(f"assets/checkpoints/pickplace2d/2obj-{name}.pt")
         assert recipe.env.targets == "centre" and recipe.policy.motion_inputs == "relative" and recipe.policy.target_prior
         assert recipe.policy.held_proximity == held_proximity
         res = evaluate(policy, 2, 6, seed=2_000_000, targets="edges")
@@ -685,7 +685,7 @@ def test_shipped_relative_task_inputs_checkpoint_reaches_the_edges():
     """The centre-trained policy with π_hi reading no absolute position (100% of 200 at
     the edges, README). Seeded: the edge problems the goal-proximity policy fails
     (2000000, 2000001, 2000004) succeed, with the rest of 2000000-2000005."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-centre-relative.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/2obj-centre-relative.pt")
     assert recipe.env.targets == "centre" and recipe.policy.task_inputs == "relative"
     assert recipe.policy.motion_inputs == "relative" and recipe.policy.goal_proximity
     res = evaluate(policy, 2, 6, seed=2_000_000, targets="edges")
@@ -697,7 +697,7 @@ def test_shipped_goal_proximity_checkpoint_fails_where_measured_at_the_edges():
     centre layout, 91.0% at the edges on 200, README). Seeded, edge problems
     2000000-2000005: 2000000, 2000001 and 2000004 fail, as in the held-out run (a
     transfer chosen with nothing held, after the first place at the right edge)."""
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-centre-goal-proximity.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/2obj-centre-goal-proximity.pt")
     assert recipe.env.targets == "centre" and recipe.policy.goal_proximity and recipe.policy.held_proximity
     failed = []
     res = evaluate(policy, 2, 6, seed=2_000_000, targets="edges",
@@ -712,7 +712,7 @@ def test_numpy_policy_follows_the_torch_policy_and_evaluates_alike():
     seeded evaluations agree episode for episode (lengths to a step)."""
     from tamprl.domains.pickplace2d.policy_numpy import NumpyHierarchicalPolicy
 
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-5obj-task.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/5obj-noprox-task.pt")
     fast = NumpyHierarchicalPolicy(policy, 5)
     env = PickPlace2DEnv(5, seed=0)
     td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([2_000_004])))
@@ -770,7 +770,7 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     import time
 
     run = tmp_path / "run"
-    args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke.yaml", "--out", str(run), "train.rounds=3",
+    args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/pickplace2d/smoke.yaml", "--out", str(run), "train.rounds=3",
             "collect.episodes_per_round=2", "train.steps_per_round=400", "eval.episodes=1", "--quiet"]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     ck = run / "checkpoint.pt"
@@ -795,7 +795,7 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
 
 def test_mixed_batches_follow_the_shares_and_flag_negatives(tmp_path):
     """train.mix: base / exploration / negatives; an empty buffer's share goes to the rest."""
-    recipe = load_recipe("recipes/smoke.yaml", ["train.batch_size=100", "train.mix=[0.5, 0.3, 0.2]"])
+    recipe = load_recipe("recipes/pickplace2d/smoke.yaml", ["train.batch_size=100", "train.mix=[0.5, 0.3, 0.2]"])
     trainer = Trainer(recipe, tmp_path / "run", progress=False, verbose=False)
 
     def rows(n, task, negative=None):
@@ -895,7 +895,7 @@ def test_fit_updates_the_average_as_averaged_model_does(tmp_path):
     """Trainer._update_ema (tensor lists built once) against AveragedModel's own update."""
     import copy
 
-    recipe = load_recipe("recipes/smoke.yaml", ["train.batch_size=64", "train.ema_decay=0.99"])
+    recipe = load_recipe("recipes/pickplace2d/smoke.yaml", ["train.batch_size=64", "train.ema_decay=0.99"])
     trainer = Trainer(recipe, tmp_path / "run", progress=False, verbose=False)
     reference = copy.deepcopy(trainer.ema)
     for _ in range(30):

@@ -69,7 +69,7 @@ def test_refinement_failure_goes_back_to_the_task_queue_with_fluents():
 def test_motion_feedback_uses_the_published_weights():
     from tamprl.train import load_policy
 
-    policy, recipe = load_policy("assets/checkpoints/pickplace2d-2obj-nofeedback.pt")
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/2obj-nofeedback.pt")
     weights = WeightStore()
     q_task, q_motion = PriorityQueue(), PriorityQueue()
     motion = MotionNode(recipe, q_task, q_motion, B.make_buffer(5000), B.make_buffer(5000), seed=1, weights=weights,
@@ -91,21 +91,21 @@ def _train(recipe, run, *extra, timeout=400):
 def test_inline_runtime_trains_and_resumes(tmp_path):
     run = tmp_path / "run"
     over = ["train.rounds=1", "runtime.round_min=0.2", "eval.episodes=2"]
-    out = _train("recipes/smoke-inline.yaml", run, *over)
+    out = _train("recipes/pickplace2d/smoke-inline.yaml", run, *over)
     assert out.returncode == 0, out.stderr
     hist = json.loads((run / "history.json").read_text())
     assert hist[0]["refined_plans"] > 0 and hist[0]["motion_buffer"] == hist[0]["transitions"]
     assert hist[0]["weights_version"] >= 1
-    out = _train("recipes/smoke-inline.yaml", run, "--resume", "train.rounds=2", "runtime.round_min=0.2",
+    out = _train("recipes/pickplace2d/smoke-inline.yaml", run, "--resume", "train.rounds=2", "runtime.round_min=0.2",
                  "eval.episodes=2")
     assert out.returncode == 0, out.stderr
     hist = json.loads((run / "history.json").read_text())
     assert len(hist) == 2 and hist[1]["motion_buffer"] > hist[0]["motion_buffer"]
-    out = _train("recipes/smoke-inline.yaml", tmp_path / "none", "--resume")
+    out = _train("recipes/pickplace2d/smoke-inline.yaml", tmp_path / "none", "--resume")
     assert out.returncode == 2 and "does not exist" in out.stderr
 
 
-@pytest.mark.parametrize("recipe", ["recipes/smoke-inline.yaml", "recipes/smoke-ray.yaml"])
+@pytest.mark.parametrize("recipe", ["recipes/pickplace2d/smoke-inline.yaml", "recipes/pickplace2d/smoke-ray.yaml"])
 def test_polish_trains_alone_at_the_end_and_keeps_the_policy_before(tmp_path, recipe):
     """train.polish_min: after the collecting rounds, training alone with decaying rates
     ends the run in one more row; nothing collected is lost, the learning rates are the
@@ -161,7 +161,7 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     pytest.importorskip("ray")
     run = tmp_path / "run"
     in_round = actor.endswith(".end_round")  # Ray titles the process after the method it runs
-    args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke-ray.yaml", "--out", str(run), "--quiet",
+    args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/pickplace2d/smoke-ray.yaml", "--out", str(run), "--quiet",
             "train.rounds=3", "runtime.round_min=0.3", f"eval.episodes={30 if in_round else 2}",
             "runtime.motion_nodes=2"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -199,7 +199,7 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     if in_round:  # the round the kill cut short was evaluated and checkpointed again, once
         assert [r["round"] for r in hist] == [1, 2, 3]
     if actor == "MotionActor":  # a Ray run resumes: buffers reloaded, totals count on from the last round
-        out = _train("recipes/smoke-ray.yaml", run, "--resume", "train.rounds=4", "runtime.round_min=1.0",
+        out = _train("recipes/pickplace2d/smoke-ray.yaml", run, "--resume", "train.rounds=4", "runtime.round_min=1.0",
                      "eval.episodes=2", "runtime.motion_nodes=2")
         assert out.returncode == 0, out.stderr[-2000:]
         assert "resuming" in out.stderr
@@ -236,10 +236,10 @@ def test_recipe_runtime_errors(tmp_path):
 def test_recipes_extend_a_parent_and_override_section_by_section(tmp_path):
     from tamprl.recipes import RecipeError
 
-    tamp = load_recipe("recipes/pickplace2d-2obj-tamp.yaml")
+    tamp = load_recipe("recipes/pickplace2d/2obj.yaml")
     assert tamp.feedback.motion and tamp.feedback.task and tamp.objects == 2 and tamp.runtime.kind == "ray"
     assert tamp.runtime.sample_prob == 0.5 and tamp.runtime.train_steps_per_plan == 30  # merged, not replaced
-    assert not load_recipe("recipes/pickplace2d-2obj-nofeedback.yaml").feedback.motion
+    assert not load_recipe("recipes/pickplace2d/2obj-nofeedback-nodes.yaml").feedback.motion
     (tmp_path / "a.yaml").write_text("extends: b.yaml\n")
     (tmp_path / "b.yaml").write_text("extends: a.yaml\n")
     with pytest.raises(RecipeError, match="cycle"):

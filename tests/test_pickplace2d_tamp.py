@@ -223,7 +223,7 @@ def test_centre_layout_keeps_objects_off_the_targets():
         assert d.min() >= geo.TARGET_START_CLEARANCE
     from tamprl.recipes import load_recipe
 
-    assert load_recipe("recipes/pickplace2d-2obj-tamp-centre.yaml").env.targets == "centre"
+    assert load_recipe("recipes/pickplace2d/2obj-centre.yaml").env.targets == "centre"
 
 
 def _first_grasp_clearance(solution, problem) -> float:

@@ -17,14 +17,14 @@ def _table(out: Path, *checkpoints: str) -> subprocess.CompletedProcess:
 
 def test_reuse_keeps_unchanged_cells_and_drops_changed_checkpoints(tmp_path):
     mine = tmp_path / "nofeedback.pt"
-    shutil.copy(ROOT / "assets/checkpoints/pickplace2d-1obj-nofeedback.pt", mine)
+    shutil.copy(ROOT / "assets/checkpoints/pickplace2d/1obj-nofeedback.pt", mine)
     out = tmp_path / "results"
     _table(out, str(mine))
     first = json.loads(out.with_suffix(".json").read_text())
     assert [(r["label"], r["episodes"]) for r in first] == [("no-feedback", 2)]
 
     # only the new ones are evaluated, one under a label of its own
-    _table(out, "assets/checkpoints/pickplace2d-1obj.pt", "mine=assets/checkpoints/pickplace2d-1obj-ppo.pt")
+    _table(out, "assets/checkpoints/pickplace2d/1obj.pt", "mine=assets/checkpoints/pickplace2d/1obj-ppo.pt")
     rows = json.loads(out.with_suffix(".json").read_text())
     assert sorted(r["label"] for r in rows) == ["mine", "no-feedback", "tamp-feedback"]
     assert next(r for r in rows if r["label"] == "no-feedback") == first[0]
@@ -36,7 +36,7 @@ def test_reuse_keeps_unchanged_cells_and_drops_changed_checkpoints(tmp_path):
 
     with open(mine, "ab") as f:  # the file changed: its cell is stale
         f.write(b"\0")
-    log = _table(out, "assets/checkpoints/pickplace2d-1obj.pt").stdout
+    log = _table(out, "assets/checkpoints/pickplace2d/1obj.pt").stdout
     assert "dropped" in log and "changed since" in log
     assert sorted(r["label"] for r in json.loads(out.with_suffix(".json").read_text())) == ["mine", "tamp-feedback"]
 
@@ -50,7 +50,7 @@ def test_plot_runs_reads_run_dirs_histories_and_checkpoints(tmp_path):
     (run / "history.json").write_text(json.dumps(hist))
     out = tmp_path / "plot.png"
     cmd = [sys.executable, str(ROOT / "tools/plot_runs.py"), f"{run}=dir", f"{run / 'history.json'}=file",
-           "assets/checkpoints/pickplace2d-5obj-task.pt=task feedback", "--x", "both", "--out", str(out)]
+           "assets/checkpoints/pickplace2d/5obj-noprox-task.pt=task feedback", "--x", "both", "--out", str(out)]
     subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
     bad = subprocess.run([sys.executable, str(ROOT / "tools/plot_runs.py"), str(tmp_path / "nothing"), "--out",

@@ -9,7 +9,7 @@ by default). MuJoCo is the same in all. The table gives medians over repeats, th
 success rate each way (they agree: the snapshot computes the same function) and the
 ratio, torch's time a step over each mode's.
 
-    python tools/bench_eval.py --checkpoint assets/checkpoints/pickplace2d-5obj-task.pt --episodes 10 --repeats 3
+    python tools/bench_eval.py --checkpoint assets/checkpoints/pickplace2d/5obj-noprox-task.pt --episodes 10 --repeats 3
 """
 
 from __future__ import annotations

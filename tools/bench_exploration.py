@@ -8,7 +8,7 @@ one state (``tamprl.domains.pickplace2d.motion_numpy``), with π_hi in NumPy as 
 in all. The
 table gives medians over repeats; the ratio is torch's time a step over each mode's.
 
-    python tools/bench_exploration.py --checkpoint assets/checkpoints/pickplace2d-5obj-task.pt --episodes 10 --repeats 3
+    python tools/bench_exploration.py --checkpoint assets/checkpoints/pickplace2d/5obj-noprox-task.pt --episodes 10 --repeats 3
 """
 
 from __future__ import annotations

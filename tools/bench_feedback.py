@@ -10,7 +10,7 @@ problems of a problem's whole refinement (the sum over its actions); ``speedup``
 the JSON is the latter, ``speedup_per_action`` the former. The paper reports 2x
 (RoboSuite) and 2.6x (RoboDesk).
 
-    python tools/bench_feedback.py --checkpoint assets/checkpoints/pickplace2d-2obj-nofeedback.pt --problems 20 [--json]
+    python tools/bench_feedback.py --checkpoint assets/checkpoints/pickplace2d/2obj-nofeedback.pt --problems 20 [--json]
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ from pathlib import Path
 def run(runtime: str, objects: int, motion_nodes: int, minutes: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
-        args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/smoke-ray.yaml", "--out", str(out), "--quiet",
+        args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/pickplace2d/smoke-ray.yaml", "--out", str(out), "--quiet",
                 f"runtime.kind={runtime}", f"objects={objects}", f"runtime.motion_nodes={motion_nodes}",
                 "runtime.train_steps_per_call=0", "feedback.motion=false", "feedback.task=false", "train.rounds=1",
                 f"runtime.round_min={minutes}", "eval.episodes=1", "train.time_budget_min=30"]

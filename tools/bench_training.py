@@ -26,7 +26,7 @@ import warnings  # noqa: E402
 
 import torch  # noqa: E402
 
-DEFAULT = ["assets/checkpoints/pickplace2d-2obj-tampfeedback.pt", "assets/checkpoints/pickplace2d-5obj-tampfeedback.pt"]
+DEFAULT = ["assets/checkpoints/pickplace2d/2obj-tamp-early.pt", "assets/checkpoints/pickplace2d/5obj-tamp-early.pt"]
 SMALLEST_NORMAL = torch.finfo(torch.float32).tiny
 
 

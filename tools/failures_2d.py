@@ -4,7 +4,7 @@ object pushed out of place, a placed object picked up again), as a table. A stuc
 transfer is split by whose fault it is: π_hi not switching to place at the target,
 or π_lo stopping short of it.
 
-    python tools/failures_2d.py assets/checkpoints/pickplace2d-2obj.pt [--episodes 300] \
+    python tools/failures_2d.py assets/checkpoints/pickplace2d/2obj.pt [--episodes 300] \
         [--seed 2000000] [--json] [--show 5] [--targets edges] [--goal-sizes 3] [--replan]
 
 It rolls the bare policy (no planner, no monitor), like ``tamprl eval`` on the same

@@ -3,7 +3,7 @@
     python tools/plot_runs.py RUN[=LABEL] ... --out docs/img/compare.png [--x time|plans|both]
 
 RUN is a run directory, its ``history.json``, or a checkpoint (``.pt``, which carries
-the history: ``assets/checkpoints/pickplace2d-5obj-task.pt="task feedback"``).
+the history: ``assets/checkpoints/pickplace2d/5obj-noprox-task.pt="task feedback"``).
 
 ``plans`` (the node runtimes' refined plans) is the axis to compare runs that shared
 the machine with other work: training is capped per delivered plan, so success per

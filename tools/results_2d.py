@@ -1,7 +1,7 @@
 """The 2D results (paper 4.1, table 1): evaluate checkpoints on held-out problems, print
 the table beside the paper's numbers and draw success against wall-clock time.
 
-    python tools/results_2d.py assets/checkpoints/pickplace2d-1obj.pt RUN_DIR/checkpoint.pt ... \
+    python tools/results_2d.py assets/checkpoints/pickplace2d/1obj.pt RUN_DIR/checkpoint.pt ... \
         [--episodes 200] [--seed 2000000] [--out docs/results_2d] [--goal-sizes 3] [--targets edges] [--reuse]
 
 Each argument is a checkpoint (a run's ``checkpoint.pt`` or a shipped one); its label is

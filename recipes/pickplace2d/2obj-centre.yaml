@@ -4,7 +4,7 @@
 # Both policies are kept from reading where the targets were in training: π_lo reads
 # only the attention (relative displacements) and the gripper flag, π_hi's target slot
 # starts from the held object's goal target.
-extends: pickplace2d-2obj-tamp.yaml
+extends: 2obj.yaml
 env:
   targets: centre
 policy:

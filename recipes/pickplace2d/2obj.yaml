@@ -1,7 +1,5 @@
-# 2 object(s), task feedback (paper appendix A): after 10 weight versions an exploration
-# node rolls the policy out under the execution monitor, collects negative examples
-# and sends the states where π_hi goes wrong back to Q_task.
-extends: pickplace2d-2obj-nofeedback.yaml
+# 2 object(s), tamp feedback: motion and task feedback together (the paper's full system).
+extends: 2obj-motion.yaml
 feedback:
   task: true
   task_after: 10

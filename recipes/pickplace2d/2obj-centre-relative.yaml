@@ -4,6 +4,6 @@
 # every goal object's proximity, π_hi's edge failures came right after the first place
 # at an edge target, in states it read through positions never seen in training.
 #   tamprl eval RUN/checkpoint.pt --episodes 200 --seed 2000000 --targets edges
-extends: pickplace2d-2obj-tamp-centre-goal-proximity.yaml
+extends: 2obj-centre-goal-proximity.yaml
 policy:
   task_inputs: relative

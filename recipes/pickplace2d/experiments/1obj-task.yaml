@@ -1,7 +1,7 @@
 # 1 object(s), task feedback (paper appendix A): after 10 weight versions an exploration
 # node rolls the policy out under the execution monitor, collects negative examples
 # and sends the states where π_hi goes wrong back to Q_task.
-extends: pickplace2d-1obj-nofeedback.yaml
+extends: ../1obj-nofeedback-nodes.yaml
 feedback:
   task: true
   task_after: 10

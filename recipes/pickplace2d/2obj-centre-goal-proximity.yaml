@@ -3,6 +3,6 @@
 # units at any layout. At the edges the held-proximity run's main failure was π_hi
 # flipping between grasping and placing an object already on its target.
 #   tamprl eval RUN/checkpoint.pt --episodes 200 --seed 2000000 --targets edges
-extends: pickplace2d-2obj-tamp-centre-proximity.yaml
+extends: 2obj-centre-proximity.yaml
 policy:
   goal_proximity: true

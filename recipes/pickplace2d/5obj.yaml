@@ -1,6 +1,6 @@
 # 5 object(s), tamp feedback (motion and task feedback together) with π_hi reading the
 # held object's distance to its goal target (policy.held_proximity), as the fifth
 # task-feedback run: the two recipes differ only in feedback.motion.
-extends: pickplace2d-5obj-tamp.yaml
+extends: 5obj-noprox-tamp.yaml
 policy:
   held_proximity: true

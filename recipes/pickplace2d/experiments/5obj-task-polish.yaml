@@ -5,6 +5,6 @@
 # episodes (constant rates: 87.0%). The run: 88.7% on 300 against 87.0% for its own
 # policy before the polish, 87.5% on 400 for both: within noise, not better than the
 # fifth run (89.0% on 300).
-extends: pickplace2d-5obj-task-proximity.yaml
+extends: ../5obj-task.yaml
 train:
   polish_min: 5

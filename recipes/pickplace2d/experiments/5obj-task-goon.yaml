@@ -6,6 +6,6 @@
 # caught 1,962 pushes and only 13 stalls: the rollouts ended before the stalls.
 # Measured (88b087d): 388 stalls caught, 87.0% on 200 held out, 87.3% on 400 (the
 # fifth run: 90.0%, 88.0%), with no fewer grasps that never close: not better.
-extends: pickplace2d-5obj-task-proximity.yaml
+extends: ../5obj-task.yaml
 exploration:
   push_ends_rollout: false

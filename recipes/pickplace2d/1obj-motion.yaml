@@ -1,6 +1,6 @@
 # 1 object(s), motion feedback (paper 3.3): after 10 weight versions every refinement
 # starts from a rollout of the current π_lo and stays near it.
-extends: pickplace2d-1obj-nofeedback.yaml
+extends: 1obj-nofeedback-nodes.yaml
 feedback:
   motion: true
   motion_after: 10

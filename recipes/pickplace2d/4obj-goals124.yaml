@@ -1,7 +1,7 @@
 # The held-out goal-size test (paper 4.2): 4 objects, goals that move 1, 2 or 4 of them
 # in training; test on goals that move 3:
 #   tamprl eval RUN/checkpoint.pt --episodes 200 --seed 2000000 --goal-sizes 3
-extends: pickplace2d-5obj-tamp.yaml
+extends: 5obj-noprox-tamp.yaml
 objects: 4
 env:
   goal_sizes: [1, 2, 4]

@@ -2,6 +2,6 @@
 # object's distance to its goal target (policy.held_proximity, the 5-object runs' key).
 # It is a distance, not a position, so it means the same at the edges:
 #   tamprl eval RUN/checkpoint.pt --episodes 200 --seed 2000000 --targets edges
-extends: pickplace2d-2obj-tamp-centre.yaml
+extends: 2obj-centre.yaml
 policy:
   held_proximity: true

@@ -2,6 +2,6 @@
 # target at the scale of the transfer postcondition (features.held_proximity): the
 # fourth task-feedback run's main transfer failure was π_hi not switching to place
 # with the object 0.01-0.07 from its target.
-extends: pickplace2d-5obj-task.yaml
+extends: 5obj-noprox-task.yaml
 policy:
   held_proximity: true

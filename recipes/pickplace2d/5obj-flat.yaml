@@ -1,5 +1,5 @@
 # Flat imitation baseline at 5 objects: one MLP from observation + LIDAR + goal to control.
-extends: pickplace2d-2obj-flat.yaml
+extends: 2obj-flat.yaml
 objects: 5
 train:
   rounds: 60

@@ -2,6 +2,6 @@
 # its target (policy.goal_proximity) on top of the held object's: the shipped tamp
 # recipe with that key alone. Of the tamp arm's 41 failures on 400 held-out episodes,
 # 13 were π_hi dithering between actions, all after a push (README, the ablation).
-extends: pickplace2d-5obj-tamp-proximity.yaml
+extends: ../5obj.yaml
 policy:
   goal_proximity: true

@@ -4,6 +4,6 @@
 # question is whether inputs that saturate with distance keep π_hi steady in the
 # states a push leaves (positions unlike any the teacher showed), where the tamp arm's
 # dithering failures came from.
-extends: pickplace2d-5obj-tamp-goal-proximity.yaml
+extends: 5obj-tamp-goal-proximity.yaml
 policy:
   task_inputs: relative

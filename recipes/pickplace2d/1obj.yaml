@@ -1,5 +1,5 @@
 # 1 object(s), tamp feedback: motion and task feedback together (the paper's full system).
-extends: pickplace2d-1obj-motion.yaml
+extends: 1obj-motion.yaml
 feedback:
   task: true
   task_after: 10

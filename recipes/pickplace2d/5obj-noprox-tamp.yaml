@@ -1,5 +1,5 @@
 # 5 object(s), tamp feedback: motion and task feedback together (the paper's full system).
-extends: pickplace2d-5obj-motion.yaml
+extends: 5obj-noprox-motion.yaml
 feedback:
   task: true
   task_after: 10

@@ -1,7 +1,7 @@
 # PPO baseline at 5 objects (the paper reports none; ours gives 0.0% at 2): the 2-object
 # PPO recipe on the 5-object env. Its time budget is at least the CPU time the
 # 5-object tamp-feedback recipe gets (2 cores, 90 min).
-extends: pickplace2d-2obj-ppo.yaml
+extends: 2obj-ppo.yaml
 objects: 5
 train:
   time_budget_min: 95
