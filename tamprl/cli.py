@@ -2,76 +2,110 @@
 
 Exit codes: 0 success; 2 bad input (message names the file, key or value); 3 a task
 planning problem proven unsolvable; 4 a TAMP problem left unsolved (the message says
-why); 5 solved, but the execution in simulation missed the goal.
+why); 5 solved, but the execution in simulation missed the goal; 6 a training run
+that ended with no supervision at all.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import logging
+import os
 import sys
 import warnings
 from pathlib import Path
 
+from tamprl.seeds import EVAL_SEED_START
+
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSOLVABLE, EXIT_UNSOLVED, EXIT_EXECUTION_FAILED = 0, 2, 3, 4, 5
+EXIT_NO_SUPERVISION = 6
+
+
+def _quiet_libraries() -> None:
+    """The program's own choices, made where it starts (a library import makes none):
+    MuJoCo's headless GL backend, and TorchRL's INFO lines off stdout (they are not
+    this command's output)."""
+    from tamprl.rendering import configure_headless_gl
+
+    configure_headless_gl()
+    os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")  # read by torchrl/_utils.py when it is imported
+    os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")  # its handler's stream; worker processes inherit both
+    log = logging.getLogger("torchrl")  # and where torchrl is already imported
+    log.setLevel(logging.WARNING)
+    for handler in log.handlers:
+        if isinstance(handler, logging.StreamHandler) and handler.stream is sys.stdout:
+            handler.setStream(sys.stderr)
+
+
+def _domain_options(args, overrides: list[str]) -> dict:
+    """The domain section's values from the flags and ``key=value`` arguments (values read as YAML)."""
+    import yaml
+
+    out = {}
+    for flag, key in (("objects", "objects"), ("clearance", "clearance")):
+        value = getattr(args, flag, None)
+        if value is not None:
+            out[key] = yaml.safe_load(str(value))
+    for o in overrides:
+        if "=" not in o:
+            raise ValueError(f"{o!r}: domain settings look like key=value (e.g. objects=2)")
+        key, _, value = o.partition("=")
+        out[key.removeprefix("domain.")] = yaml.safe_load(value)
+    return out
 
 
 def _plan_main(argv: list[str]) -> int:
-    from tamprl.domains import KNOWN_DOMAINS, UnknownDomain
+    from tamprl.domains import DEFAULT_DOMAIN, known_domains
 
     parser = argparse.ArgumentParser(
         prog="tamprl plan",
-        description="Sample a seeded TAMP problem, solve it (FF + SCO, plan-refine-expand), execute it in MuJoCo.",
+        description="Sample a seeded TAMP problem, solve it (FF + SCO, plan-refine-expand), execute it in simulation.",
     )
-    parser.add_argument("--domain", default="pickplace2d", help=f"one of: {', '.join(KNOWN_DOMAINS)}")
-    parser.add_argument("--objects", type=int, default=5, help="number of objects (1-5)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--domain", default=DEFAULT_DOMAIN, help=f"one of: {', '.join(known_domains())}")
+    parser.add_argument("--objects", default=None,
+                        help="the domain's objects setting (a count, or names, as its recipe section takes them)")
+    parser.add_argument("--seed", type=int, default=0, help="problem seed (>= 0)")
     parser.add_argument("--planner", default="ff", help="task planner: ff or fast-downward")
     parser.add_argument("--qp-solver", default=None, help="qpsolvers backend (default: see tools/bench_qp.py)")
     parser.add_argument("--clearance", type=float, default=None,
-                        help="how far beyond touching paths keep off obstacles (a recipe's planner.clearance; default 0.05)")
+                        help="how far beyond touching paths keep off obstacles (the recipe's domain.clearance)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last stdout line")
-    parser.add_argument("--plot", metavar="FILE.png", help="draw walls, objects, targets and trajectories")
+    parser.add_argument("--plot", metavar="FILE.png", help="draw the problem and every refined trajectory")
+    parser.add_argument("settings", nargs="*", metavar="KEY=VALUE",
+                        help="more of the domain's settings (its recipe section), e.g. targets=edges")
     args = parser.parse_args(argv)
 
     import qpsolvers
 
-    from tamprl.domains.pickplace2d.symbolic import check_object_count
+    from tamprl.recipes import RecipeError, domain_from_settings
     from tamprl.tamp.run import make_solver, plan_and_execute
     from tamprl.task.planners import UnknownPlannerError
 
     try:
-        check_object_count(args.objects)
+        if args.seed < 0:
+            raise ValueError(f"--seed {args.seed}: problem seeds are >= 0")
         if args.qp_solver is not None and args.qp_solver not in qpsolvers.available_solvers:
             raise ValueError(
                 f"--qp-solver {args.qp_solver!r} is not installed; available: {', '.join(qpsolvers.available_solvers)}"
             )
-        from tamprl.domains.pickplace2d.geometry import MAX_CLEARANCE
-
-        if args.clearance is not None and not 0.0 <= args.clearance < MAX_CLEARANCE:
-            raise ValueError(f"--clearance {args.clearance}: must be in [0, {MAX_CLEARANCE}) (at {MAX_CLEARANCE} a "
-                             "place beside a filled neighbour target no longer refines)")
-        options = {} if args.clearance is None else {"clearance": args.clearance}
-        solver = make_solver(args.domain, args.planner, args.qp_solver, **options)
-    except (ValueError, UnknownDomain, UnknownPlannerError) as exc:
+        domain = domain_from_settings(args.domain, _domain_options(args, args.settings), plan=True)
+        solver = make_solver(domain, args.planner, args.qp_solver)
+    except (ValueError, RecipeError, UnknownPlannerError) as exc:
         print(f"tamprl plan: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # backends warn on inexact QP solves; SCO checks every step itself
-        run = plan_and_execute(solver, args.objects, args.seed)
+        run = plan_and_execute(solver, args.seed)
     summary = run.summary()
     if args.plot:
-        from tamprl.domains.pickplace2d.plot import plot_solution
-
-        final = run.execution.final_obj_pos if run.execution is not None else None
         status = "executed to the goal" if summary["executed_success"] else (summary["reason"] or "unsolved")
-        plot_solution(
-            run.problem,
-            run.solution.steps,
-            args.plot,
-            final,
-            title=f"{args.domain}, {args.objects} objects, seed {args.seed}: {status} in {summary['total_s']:.2f}s",
-        )
+        try:
+            domain.plot_run(run, args.plot, title=f"{args.domain}, seed {args.seed}: {status} in {summary['total_s']:.2f}s")
+        except NotImplementedError as exc:
+            print(f"tamprl plan: --plot: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     if not args.json:
         for a in summary["actions"]:
             print(a)
@@ -102,9 +136,9 @@ def _train_main(argv: list[str]) -> int:
         prog="tamprl train",
         description="Collect TAMP supervision, train π_hi and π_lo, evaluate on held-out problems.",
     )
-    parser.add_argument("recipe", help="recipe YAML, e.g. recipes/pickplace2d/smoke.yaml")
+    parser.add_argument("recipe", help="recipe YAML (see recipes/)")
     parser.add_argument("--out", required=True, metavar="RUN_DIR", help="run folder (resumed if it holds a checkpoint)")
-    parser.add_argument("overrides", nargs="*", help="key=value overrides, e.g. train.rounds=5")
+    parser.add_argument("overrides", nargs="*", help="key=value overrides, e.g. train.rounds=5 domain.objects=2")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--resume", action="store_true",
                         help="continue RUN_DIR from its checkpoint and buffers (an error if it has none)")
@@ -118,23 +152,23 @@ def _train_main(argv: list[str]) -> int:
         return EXIT_BAD_INPUT
     from torchrl.record.loggers.csv import CSVLogger
 
-    from tamprl.train import CHECKPOINT, Trainer, read_checkpoint
+    from tamprl.training import make_trainer
+    from tamprl.training.checkpoints import CHECKPOINT, read_checkpoint
 
     if args.resume and not (Path(args.out) / CHECKPOINT).exists():
         print(f"tamprl train: --resume: {Path(args.out) / CHECKPOINT} does not exist", file=sys.stderr)
         return EXIT_BAD_INPUT
-    trainer = None  # on Ray the training actor builds the only Trainer (buffers stay out of the driver)
+    progress = not args.quiet and sys.stderr.isatty()  # bars only where they redraw in place
+    trainer = None  # on Ray the training actor builds the only trainer (buffers stay out of the driver)
     try:
-        if recipe.train.algorithm == "ppo":
-            from tamprl.baselines.ppo import PPOTrainer
+        if recipe.runtime.kind == "ray" and recipe.train.algorithm != "ppo":
+            from tamprl.data import buffers as B
 
-            trainer = PPOTrainer(recipe, args.out, progress=not args.quiet)
-            done, elapsed = trainer.round, trainer.elapsed
-        elif recipe.runtime.kind == "ray":
             state = read_checkpoint(recipe, args.out) or {}
+            B.check_run_buffers(Path(args.out) / "buffers", recipe.buffers.capacity)
             done, elapsed = state.get("round", 0), state.get("elapsed", 0.0)
         else:
-            trainer = Trainer(recipe, args.out, progress=not args.quiet)
+            trainer = make_trainer(recipe, args.out, progress=progress)
             done, elapsed = trainer.round, trainer.elapsed
     except (ValueError, FileNotFoundError) as exc:
         print(f"tamprl train: {exc}", file=sys.stderr)
@@ -152,10 +186,16 @@ def _train_main(argv: list[str]) -> int:
         pass
     from tamprl.runtime import run
 
-    history = run(recipe, args.out, progress=not args.quiet, logger=_Fanout(logger) if isinstance(logger, list) else logger,
+    history = run(recipe, args.out, progress=progress, logger=_Fanout(logger) if isinstance(logger, list) else logger,
                   trainer=trainer)
     last = history[-1] if history else {}
     print(json.dumps({"run_dir": args.out, "rounds": len(history), **{k: last.get(k) for k in ("success_rate", "distance_reduced", "wall_s")}}))
+    rows = trainer.supervision_rows if trainer is not None else sum(
+        last.get(f"{n}_buffer", 0) for n in ("task", "motion", "explore_task", "explore_motion"))
+    if not rows:
+        print(f"tamprl train: {args.out} learned from no supervision (no plan was refined and executed); the "
+              "planners may still be starting or pending for CPUs: see the round lines above", file=sys.stderr)
+        return EXIT_NO_SUPERVISION
     return EXIT_OK
 
 
@@ -171,43 +211,46 @@ class _Fanout:
 def _eval_main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="tamprl eval", description="Roll a learned policy out (no planner).")
     parser.add_argument("checkpoint")
-    parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=1_000_000, help="first held-out problem seed")
+    parser.add_argument("--episodes", type=int, default=100, help="held-out problems (>= 1)")
+    parser.add_argument("--seed", type=int, default=EVAL_SEED_START,
+                        help=f"first held-out problem seed (>= 0; training never uses seeds from {EVAL_SEED_START} on)")
     parser.add_argument("--json", action="store_true")
-    parser.add_argument("--goal-sizes", default="", metavar="K[,K...]",
-                        help="goals naming only K of the objects (generalization to goal sizes held out of training)")
-    parser.add_argument("--targets", default="row", metavar="LAYOUT",
-                        help="target layout: row (the default training one), centre, or edges (the moved-targets "
-                             "generalization test)")
+    parser.add_argument("--goal-sizes", default=None, metavar="K[,K...]",
+                        help="goals naming only K of the objects (the domain's eval_goal_sizes setting)")
+    parser.add_argument("--targets", default=None, metavar="LAYOUT",
+                        help="target layout (the domain's targets setting, e.g. row, centre or edges)")
     parser.add_argument("--torch", action="store_true",
-                        help="run the policy through its torch modules, not the faster NumPy snapshot (the "
+                        help="run the policy through its torch modules, not the domain's faster stand-in (the "
                              "reference: the same episodes)")
+    parser.add_argument("settings", nargs="*", metavar="KEY=VALUE",
+                        help="the domain's settings for the test (its recipe section), e.g. targets=edges")
     args = parser.parse_args(argv)
+    from tamprl.evaluation import evaluate
     from tamprl.policies.cpu import small_net_cpu_mode
-    from tamprl.train import evaluate, load_policy
+    from tamprl.recipes import RecipeError, domain_for_test
+    from tamprl.training.checkpoints import load_policy
 
     small_net_cpu_mode()
+    if args.episodes < 1 or args.seed < 0:
+        print(f"tamprl eval: --episodes must be >= 1 and --seed >= 0, got {args.episodes} and {args.seed}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         policy, recipe = load_policy(args.checkpoint)
-    except (ValueError, FileNotFoundError) as exc:
+        settings = list(args.settings)
+        if args.goal_sizes is not None:
+            settings.append(f"eval_goal_sizes=[{args.goal_sizes}]")
+        if args.targets is not None:
+            settings.append(f"targets={args.targets}")
+        domain = domain_for_test(recipe, _domain_options(args, settings))
+    except (ValueError, FileNotFoundError, RecipeError) as exc:
         print(f"tamprl eval: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    from tamprl.domains.pickplace2d.world import parse_goal_sizes
-
-    try:
-        sizes = parse_goal_sizes(args.goal_sizes, recipe.objects)
-    except ValueError as exc:
-        print(f"tamprl eval: --goal-sizes {exc} ({args.checkpoint} has {recipe.objects} objects)", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    from tamprl.domains.pickplace2d.geometry import TARGET_LAYOUTS
-
-    if args.targets not in TARGET_LAYOUTS:
-        print(f"tamprl eval: --targets {args.targets!r}: known layouts are {', '.join(TARGET_LAYOUTS)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, goal_sizes=sizes,
-                   targets=args.targets, numpy=not args.torch)
-    out = {"checkpoint": args.checkpoint, "objects": recipe.objects, "policy": recipe.policy.kind,
-           "goal_sizes": list(sizes) or None, "targets": args.targets, **res.to_dict()}
+    res = evaluate(policy, domain, args.episodes, args.seed, progress=not args.json and sys.stderr.isatty(),
+                   fast=not args.torch)
+    test = domain.config.for_evaluation()
+    out = {"checkpoint": args.checkpoint, "domain": recipe.domain_name, "policy": recipe.policy.kind,
+           "settings": dataclasses.asdict(test), **res.to_dict()}
     if args.json:  # strict JSON: no NaN (mean_length when nothing succeeded)
         print(json.dumps({k: (None if isinstance(v, float) and v != v else v) for k, v in out.items()}))
     else:
@@ -227,7 +270,7 @@ def _inspect_main(argv: list[str]) -> int:
 
     try:
         print(inspect_buffer(args.buffer, args.rows))
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, ValueError) as exc:
         print(f"tamprl inspect: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return EXIT_OK
@@ -241,7 +284,7 @@ def _export_main(argv: list[str]) -> int:
     parser.add_argument("checkpoint")
     parser.add_argument("out")
     args = parser.parse_args(argv)
-    from tamprl.train import export_policy, load_policy
+    from tamprl.training.checkpoints import export_policy, load_policy
 
     try:
         load_policy(args.checkpoint)  # refuses what is not a checkpoint, with the file's name
@@ -293,7 +336,12 @@ def main(argv: list[str] | None = None) -> int:
     if argv[0] not in COMMANDS:
         print(f"tamprl: unknown command {argv[0]!r}; commands: {', '.join(COMMANDS)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    return COMMANDS[argv[0]][0](argv[1:])
+    _quiet_libraries()
+    try:
+        return COMMANDS[argv[0]][0](argv[1:])
+    except BrokenPipeError:  # stdout closed early (``tamprl inspect ... | head``): nothing left to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
 
 
 if __name__ == "__main__":

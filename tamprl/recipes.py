@@ -1,5 +1,8 @@
 """Recipe YAML -> validated dataclasses. Unknown keys, wrong types and bad values get
-an error naming the file and the key."""
+an error naming the file (or the command-line override) and the key.
+
+The ``domain:`` section is the domain's own dataclass (``name:`` picks it from the
+registry, the other keys are its settings); every other section is generic."""
 
 from __future__ import annotations
 
@@ -10,9 +13,13 @@ from pathlib import Path
 
 import yaml
 
-INPUT_SCALES = ("per-entry", "uniform")  # policy.input_scale
-MOTION_INPUTS = ("all", "relative")  # policy.motion_inputs
-TASK_INPUTS = ("all", "relative")  # policy.task_inputs
+from tamprl.domains.base import DomainConfig, DomainConfigError
+
+from tamprl.seeds import EVAL_SEED_START
+
+POLICY_KINDS = ("hierarchical", "flat", "gaussian")
+ALGORITHMS = ("imitation", "ppo")
+RUNTIMES = ("rounds", "inline", "ray")
 
 
 class RecipeError(ValueError):
@@ -21,13 +28,8 @@ class RecipeError(ValueError):
 
 @dataclass
 class EnvConfig:
-    pixels: bool = False  # add an RGB frame of the top camera to every observation (OSMesa offscreen)
+    pixels: bool = False  # add an RGB frame of the domain's camera to every observation (OSMesa offscreen)
     pixel_size: int = 80
-    reward: str = "progress"  # or "shaped": the RL baselines' dense reward (see PickPlace2DEnv)
-    # Goals that name only this many of the objects, drawn per problem (empty: all).
-    # Training on [1, 2, 4] and evaluating on [3] is the paper's held-out-goal test.
-    goal_sizes: list[int] = field(default_factory=list)
-    targets: str = "row"  # target layout (geometry.TARGET_LAYOUTS); "edges" is the moved-targets test
 
 
 @dataclass
@@ -73,43 +75,14 @@ class TrainConfig:
 @dataclass
 class EvalConfig:
     episodes: int = 20
-    seed: int = 1_000_000  # held-out problem seeds start here; training seeds never reach it
-    goal_sizes: list[int] = field(default_factory=list)  # validation goal sizes (empty: env.goal_sizes)
+    seed: int = EVAL_SEED_START  # held-out problem seeds start here; training seeds never reach it
 
 
 @dataclass
 class PolicyConfig:
-    kind: str = "hierarchical"  # or "flat"
+    kind: str = "hierarchical"  # or "flat" (imitation baseline) or "gaussian" (PPO's actor)
     task_hidden: list[int] = field(default_factory=lambda: [96, 96])
     motion_hidden: list[int] = field(default_factory=lambda: [64, 64])
-    # How observations are normalized: "uniform" (everything x0.1: every shipped
-    # checkpoint, and checkpoints saved without this key) or "per-entry" (positions
-    # x0.1, flags and one-hots as they are; better offline, not yet better in closed loop).
-    input_scale: str = "uniform"
-    # π_lo's view of obstacles: the attention adds this many nearest other objects, seen
-    # from the grasp point (features.obstacle_features). 0: every checkpoint before it.
-    obstacles: int = 0
-    # What π_lo reads besides the attention: "all" (observation and LIDAR: every
-    # checkpoint before this key) or "relative" (the heading and the gripper flag: no
-    # position, so targets moved at test time look like those of training).
-    motion_inputs: str = "all"
-    # What π_hi reads: "all" (every checkpoint before this key) or "relative" (no
-    # position: the robot, objects and targets only relative to one another,
-    # features.relative_progress, with the positions' input scales zeroed).
-    task_inputs: str = "all"
-    # A held object the goal names goes to its goal target: π_hi acts so at any logits
-    # (features.held_target_rule) and its logits get a fixed bias there
-    # (features.target_prior); false: the target slot is learned alone. The
-    # exploration node then all but never samples another target for a held object
-    # the goal names (e^-10 at temperature 1): that slot gets no task feedback.
-    target_prior: bool = False
-    # π_hi also reads the held object's distance to its goal target in units of the
-    # transfer postcondition (features.held_proximity). false: every checkpoint before it.
-    held_proximity: bool = False
-    # π_hi also reads every goal object's distance to its target in those units
-    # (features.goal_proximity): which objects are done, at any target layout.
-    # false: every checkpoint before it.
-    goal_proximity: bool = False
 
 
 @dataclass
@@ -125,16 +98,6 @@ class RuntimeConfig:
     train_steps_per_plan: float = 0.0  # cap on gradient steps per delivered plan (0: no cap)
     round_min: float = 1.0  # node runtimes: evaluate, checkpoint and log every this many minutes
     ray_address: str = ""  # join this Ray cluster; empty starts a local Ray instance
-
-
-@dataclass
-class PlannerConfig:
-    """Settings of the TAMP solver that teaches (the domain's own options)."""
-
-    # How far beyond touching plans keep the robot and gripper off obstacles (world
-    # units; predicates.SAFETY is the default). A policy imitating the plans tracks them
-    # less closely than MuJoCo's controller does: a wider margin leaves it room.
-    clearance: float = 0.05
 
 
 @dataclass
@@ -205,8 +168,7 @@ class BufferConfig:
 
 @dataclass
 class Recipe:
-    domain: str = "pickplace2d"
-    objects: int = 1
+    domain: DomainConfig = None  # the domain's own section (see tamprl.domains); set by load_recipe
     seed: int = 0
     env: EnvConfig = field(default_factory=EnvConfig)
     collect: CollectConfig = field(default_factory=CollectConfig)
@@ -214,46 +176,64 @@ class Recipe:
     eval: EvalConfig = field(default_factory=EvalConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
     feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     buffers: BufferConfig = field(default_factory=BufferConfig)
+    domain_name: str = ""  # the registry name of ``domain`` (its ``name:`` key)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        out = {f.name: dataclasses.asdict(getattr(self, f.name)) if dataclasses.is_dataclass(getattr(self, f.name))
+               else getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("domain", "domain_name")}
+        return {"domain": {"name": self.domain_name, **dataclasses.asdict(self.domain)}, **out}
 
-    def domain_options(self) -> dict:
-        """What ``make_solver`` passes to the domain."""
-        return {"clearance": self.planner.clearance}
+    def make_domain(self):
+        """The recipe's domain, built from its section."""
+        from tamprl.domains import make_domain
+
+        return make_domain(self.domain_name, self.domain)
 
 
-def _build(cls, data: dict, where: str, path: str):
+class _Where:
+    """Who to blame for a key: the recipe file, or the command-line override that set it."""
+
+    def __init__(self, path: str, overrides: dict[str, str] | None = None):
+        self.path, self.overrides = path, overrides or {}
+
+    def __call__(self, key: str) -> str:
+        for dotted, text in self.overrides.items():
+            if key == dotted or key.startswith(dotted + ".") or dotted.startswith(key + "."):
+                return f"command-line override {text!r}"
+        return self.path
+
+
+def _build(cls, data: dict, where: str, blame: _Where):
     if not isinstance(data, dict):
-        raise RecipeError(f"{path}: {where or 'the recipe'} must be a mapping, got {type(data).__name__}")
+        raise RecipeError(f"{blame(where)}: {where or 'the recipe'} must be a mapping, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - names)
     if unknown:
-        raise RecipeError(f"{path}: unknown key {where + '.' if where else ''}{unknown[0]}; known: {', '.join(sorted(names))}")
+        key = f"{where + '.' if where else ''}{unknown[0]}"
+        raise RecipeError(f"{blame(key)}: unknown key {key}; known: {', '.join(sorted(names))}")
     kwargs = {}
     for name, value in data.items():
         key = f"{where}.{name}" if where else name
         hint = hints[name]
         if dataclasses.is_dataclass(hint):
-            kwargs[name] = _build(hint, value, key, path)
+            kwargs[name] = _build(hint, value, key, blame)
             continue
-        kwargs[name] = _check(value, hint, key, path)
+        kwargs[name] = _check(value, hint, key, blame)
     return cls(**kwargs)
 
 
-def _check(value, hint, key: str, path: str):
+def _check(value, hint, key: str, blame: _Where):
     origin = typing.get_origin(hint)
     if origin in (list,):
         (inner,) = typing.get_args(hint)
         if not isinstance(value, list):
-            raise RecipeError(f"{path}: {key} must be a list, got {value!r}")
-        return [_check(v, inner, f"{key}[{i}]", path) for i, v in enumerate(value)]
+            raise RecipeError(f"{blame(key)}: {key} must be a list, got {value!r}")
+        return [_check(v, inner, f"{key}[{i}]", blame) for i, v in enumerate(value)]
     if hint is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if hint is float and isinstance(value, str):
@@ -262,21 +242,26 @@ def _check(value, hint, key: str, path: str):
         except ValueError:
             pass
     if not isinstance(value, hint) or (hint is int and isinstance(value, bool)):
-        raise RecipeError(f"{path}: {key} must be {hint.__name__}, got {value!r}")
+        raise RecipeError(f"{blame(key)}: {key} must be {hint.__name__}, got {value!r}")
     return value
 
 
-def _override(data: dict, dotted: str, path: str) -> None:
+def _override(data: dict, dotted: str) -> str:
+    """Applies ``key=value``; returns the key."""
     if "=" not in dotted:
-        raise RecipeError(f"override {dotted!r} must look like key=value (e.g. train.rounds=5)")
+        raise RecipeError(f"command-line override {dotted!r} must look like key=value (e.g. train.rounds=5)")
     key, _, val = dotted.partition("=")
     node = data
     parts = key.split(".")
     for p in parts[:-1]:
         node = node.setdefault(p, {})
         if not isinstance(node, dict):
-            raise RecipeError(f"{path}: override {key}: {p} is not a section")
-    node[parts[-1]] = yaml.safe_load(val)
+            raise RecipeError(f"command-line override {dotted!r}: {p} is not a section")
+    try:
+        node[parts[-1]] = yaml.safe_load(val)
+    except yaml.YAMLError as exc:
+        raise RecipeError(f"command-line override {dotted!r}: the value is not valid YAML ({exc})") from None
+    return key
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -301,7 +286,7 @@ def _with_parents(data: dict, path: Path, seen: tuple) -> dict:
         raise RecipeError(f"{path}: extends {parent!r} makes a cycle")
     if not ppath.exists():
         raise RecipeError(f"{path}: extends {parent!r}: {ppath} not found")
-    return _merge(_with_parents(_read_yaml(ppath), ppath, seen + (ppath,)), data)
+    return _merge(_with_parents(_read_yaml(ppath), ppath, seen + (ppath,)), _upgrade(data))
 
 
 def _read_yaml(path: Path) -> dict:
@@ -311,7 +296,84 @@ def _read_yaml(path: Path) -> dict:
         raise RecipeError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(data, dict):
         raise RecipeError(f"{path}: a recipe must be a mapping of sections, got {type(data).__name__}")
+    return _upgrade(data)
+
+
+def _upgrade(data: dict) -> dict:
+    """A recipe in the layout from before the ``domain:`` section (its name a string,
+    the domain's keys spread over ``objects``, ``env``, ``eval``, ``planner`` and
+    ``policy``): the domain's config class moves them (shipped checkpoints carry it)."""
+    name = data.get("domain")
+    if isinstance(name, dict):
+        return data
+    from tamprl.domains import UnknownDomain, domain_class
+
+    if name is None:
+        return data
+    try:
+        cls = domain_class(name).config_class
+    except UnknownDomain as exc:
+        raise RecipeError(f"domain: {exc}") from None
+    upgrade = getattr(cls, "from_legacy_recipe", None)
+    data = upgrade(data) if upgrade is not None else data
+    if not isinstance(data.get("domain"), dict):
+        data = {**data, "domain": {"name": name}}
     return data
+
+
+def recipe_from_dict(data: dict, path: str, overrides: dict[str, str] | None = None) -> Recipe:
+    """A validated :class:`Recipe` from its mapping (a YAML file's, or a checkpoint's
+    ``recipe``); errors name ``path``, or the command-line override that set the key."""
+    from tamprl.domains import UnknownDomain, domain_class
+
+    blame = _Where(path, overrides)
+    data = _upgrade(dict(data))
+    from tamprl.domains import DEFAULT_DOMAIN
+
+    section = dict(data.get("domain") or {"name": DEFAULT_DOMAIN})
+    name = section.pop("name", None)
+    if not isinstance(name, str):
+        raise RecipeError(f"{blame('domain.name')}: domain.name must name a domain, got {name!r}")
+    try:
+        cls = domain_class(name)
+    except UnknownDomain as exc:
+        raise RecipeError(f"{blame('domain.name')}: domain: {exc}") from None
+    config = _domain_config(cls, section, blame)
+    recipe = _build(Recipe, {k: v for k, v in data.items() if k != "domain"}, "", blame)
+    recipe.domain, recipe.domain_name = config, name
+    _validate(recipe, blame)
+    return recipe
+
+
+def _domain_config(cls, data: dict, blame: _Where):
+    config = _build(cls.config_class, data, "domain", blame)
+    try:
+        config.validate()
+    except DomainConfigError as exc:
+        raise RecipeError(f"{blame(str(exc).split()[0])}: {exc}") from None
+    return config
+
+
+def domain_from_settings(name: str, values: dict, plan: bool = False):
+    """A domain from command-line settings (``tamprl plan``): its defaults, the
+    domain's ``plan_defaults`` with ``plan``, then ``values``."""
+    from tamprl.domains import UnknownDomain, domain_class
+
+    try:
+        cls = domain_class(name)
+    except UnknownDomain as exc:
+        raise RecipeError(f"--domain: {exc}") from None
+    return cls(_domain_config(cls, {**(cls.plan_defaults if plan else {}), **values}, _Where("command line")))
+
+
+def domain_for_test(recipe: Recipe, values: dict):
+    """The domain ``tamprl eval`` tests a policy on: its recipe's section under the
+    domain's standard test (:meth:`DomainConfig.standard_test`), then ``values``."""
+    from tamprl.domains import domain_class
+
+    cls = domain_class(recipe.domain_name)
+    base = dataclasses.asdict(recipe.domain.standard_test())
+    return cls(_domain_config(cls, {**base, **values}, _Where("command line")))
 
 
 def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
@@ -319,101 +381,112 @@ def load_recipe(path: str | Path, overrides: list[str] = ()) -> Recipe:
     if not path.exists():
         raise RecipeError(f"{path}: recipe not found")
     data = _with_parents(_read_yaml(path), path, seen=(path.resolve(),))
-    for o in overrides:
-        _override(data, o, str(path))
-    recipe = _build(Recipe, data, "", str(path))
-    from tamprl.domains import KNOWN_DOMAINS
+    keys_ = {_override(data, o): o for o in overrides}
+    return recipe_from_dict(data, str(path), keys_)
 
-    if recipe.domain not in KNOWN_DOMAINS:
-        raise RecipeError(f"{path}: domain: unknown domain {recipe.domain!r}; known: {', '.join(KNOWN_DOMAINS)}")
-    if not 1 <= recipe.objects <= 5:
-        raise RecipeError(f"{path}: objects: pickplace2d supports 1 to 5 objects, got {recipe.objects}")
-    if recipe.runtime.kind not in ("rounds", "inline", "ray"):
-        raise RecipeError(f"{path}: runtime.kind must be 'rounds', 'inline' or 'ray', got {recipe.runtime.kind!r}")
-    if recipe.runtime.task_nodes < 1 or recipe.runtime.motion_nodes < 1:
-        raise RecipeError(f"{path}: runtime.task_nodes and runtime.motion_nodes must be at least 1")
-    if recipe.runtime.kind != "rounds" and recipe.policy.kind != "hierarchical":
-        raise RecipeError(f"{path}: runtime.kind {recipe.runtime.kind!r} trains the hierarchical policy only")
-    from tamprl.domains.pickplace2d.geometry import MAX_CLEARANCE
 
-    if not 0.0 <= recipe.planner.clearance < MAX_CLEARANCE:
-        raise RecipeError(f"{path}: planner.clearance must be in [0, {MAX_CLEARANCE}) (at {MAX_CLEARANCE} a place "
-                          f"beside a filled neighbour target no longer refines), got {recipe.planner.clearance}")
-    tr = recipe.train
+def _ignored_by_runtime(recipe: Recipe) -> list[str]:
+    """Keys set away from their defaults that the chosen runtime never reads."""
+    base = Recipe()
+    kind, algo = recipe.runtime.kind, recipe.train.algorithm
+    unread = []
+    if algo == "ppo":
+        unread += ["collect.episodes_per_round", "collect.action_noise", "train.steps_per_round", "train.mix",
+                   "train.polish_min", "train.ema_decay"]
+    elif kind != "rounds":
+        unread += ["collect.workers", "collect.episodes_per_round", "train.steps_per_round"]
+    else:
+        unread += ["runtime.task_nodes", "runtime.motion_nodes", "runtime.sample_prob", "runtime.train_steps_per_call",
+                   "runtime.publish_every", "runtime.train_steps_per_plan", "runtime.round_min"]
+    if kind != "ray":
+        unread.append("runtime.ray_address")
+    out = []
+    for key in unread:
+        section, name = key.split(".")
+        if getattr(getattr(recipe, section), name) != getattr(getattr(base, section), name):
+            out.append(key)
+    return out
+
+
+def _validate(recipe: Recipe, blame: _Where) -> None:
+    def bad(key: str, message: str):
+        raise RecipeError(f"{blame(key)}: {message}")
+
+    rt, tr = recipe.runtime, recipe.train
+    if recipe.seed < 0:
+        bad("seed", f"seed must be >= 0, got {recipe.seed}")
+    if rt.kind not in RUNTIMES:
+        bad("runtime.kind", f"runtime.kind must be 'rounds', 'inline' or 'ray', got {rt.kind!r}")
+    if rt.task_nodes < 1 or rt.motion_nodes < 1:
+        bad("runtime.task_nodes", "runtime.task_nodes and runtime.motion_nodes must be at least 1")
+    if rt.kind != "rounds" and recipe.policy.kind != "hierarchical":
+        bad("runtime.kind", f"runtime.kind {rt.kind!r} trains the hierarchical policy only")
+    if tr.rounds < 1:
+        bad("train.rounds", f"train.rounds must be at least 1, got {tr.rounds}")
+    if tr.time_budget_min <= 0:
+        bad("train.time_budget_min", f"train.time_budget_min must be > 0, got {tr.time_budget_min}")
+    if tr.batch_size < 1 or tr.steps_per_round < 0:
+        bad("train.batch_size", f"train.batch_size must be >= 1 and train.steps_per_round >= 0, got "
+                                f"{tr.batch_size} and {tr.steps_per_round}")
+    if recipe.eval.episodes < 1:
+        bad("eval.episodes", f"eval.episodes must be at least 1, got {recipe.eval.episodes}")
+    if recipe.eval.seed < EVAL_SEED_START:
+        bad("eval.seed", f"eval.seed must be >= {EVAL_SEED_START} (training problems use the seeds below it), "
+                         f"got {recipe.eval.seed}")
+    if recipe.buffers.capacity < tr.batch_size:
+        bad("buffers.capacity", f"buffers.capacity must hold at least one batch (train.batch_size "
+                                f"{tr.batch_size}), got {recipe.buffers.capacity}")
     if not 0.0 <= tr.polish_min < tr.time_budget_min:
-        raise RecipeError(f"{path}: train.polish_min must be in [0, train.time_budget_min = {tr.time_budget_min}), "
-                          f"got {tr.polish_min}")
+        bad("train.polish_min", f"train.polish_min must be in [0, train.time_budget_min = {tr.time_budget_min}), "
+                                f"got {tr.polish_min}")
     if not 0.0 <= tr.polish_lr_end <= 1.0:
-        raise RecipeError(f"{path}: train.polish_lr_end must be in [0, 1] (a fraction of the learning rates), "
-                          f"got {tr.polish_lr_end}")
-    if tr.polish_min > 0 and recipe.train.algorithm != "imitation":
-        raise RecipeError(f"{path}: train.polish_min polishes imitation training, got train.algorithm "
-                          f"{recipe.train.algorithm!r}")
-    if not 0.0 <= recipe.train.ema_decay < 1.0:
-        raise RecipeError(f"{path}: train.ema_decay must be in [0, 1), got {recipe.train.ema_decay}")
+        bad("train.polish_lr_end", f"train.polish_lr_end must be in [0, 1] (a fraction of the learning rates), "
+                                   f"got {tr.polish_lr_end}")
+    if tr.polish_min > 0 and tr.algorithm != "imitation":
+        bad("train.polish_min", f"train.polish_min polishes imitation training, got train.algorithm {tr.algorithm!r}")
+    if not 0.0 <= tr.ema_decay < 1.0:
+        bad("train.ema_decay", f"train.ema_decay must be in [0, 1), got {tr.ema_decay}")
     if recipe.collect.workers < 1:
-        raise RecipeError(f"{path}: collect.workers must be at least 1, got {recipe.collect.workers}")
+        bad("collect.workers", f"collect.workers must be at least 1, got {recipe.collect.workers}")
+    if recipe.collect.episodes_per_round < 1:
+        bad("collect.episodes_per_round", f"collect.episodes_per_round must be at least 1, got "
+                                          f"{recipe.collect.episodes_per_round}")
     if not 16 <= recipe.env.pixel_size <= 640:
-        raise RecipeError(f"{path}: env.pixel_size must be between 16 and 640, got {recipe.env.pixel_size}")
-    mix = recipe.train.mix
+        bad("env.pixel_size", f"env.pixel_size must be between 16 and 640, got {recipe.env.pixel_size}")
+    mix = tr.mix
     if len(mix) != 3 or any(m < 0 for m in mix) or mix[0] <= 0:
-        raise RecipeError(f"{path}: train.mix must be three shares [base, exploration, negatives] >= 0 "
-                          f"with base > 0, got {mix}")
+        bad("train.mix", f"train.mix must be three shares [base, exploration, negatives] >= 0 with base > 0, got {mix}")
     if (recipe.feedback.task or recipe.feedback.motion) and recipe.policy.kind != "hierarchical":
-        raise RecipeError(f"{path}: feedback.task and feedback.motion need policy.kind 'hierarchical' "
-                          f"(π_hi's logits, π_lo's rollouts), got policy.kind {recipe.policy.kind!r}")
-    if recipe.feedback.task and recipe.runtime.kind == "rounds":
-        raise RecipeError(f"{path}: feedback.task needs the node runtime (runtime.kind: inline or ray), "
-                          f"got runtime.kind {recipe.runtime.kind!r}")
+        bad("feedback", f"feedback.task and feedback.motion need policy.kind 'hierarchical' (π_hi's logits, "
+                        f"π_lo's rollouts), got policy.kind {recipe.policy.kind!r}")
+    if recipe.feedback.task and rt.kind == "rounds":
+        bad("feedback.task", f"feedback.task needs the node runtime (runtime.kind: inline or ray), "
+                             f"got runtime.kind {rt.kind!r}")
     ex = recipe.exploration
     if ex.stall_steps < 0 or ex.stall_distance <= 0:
-        raise RecipeError(f"{path}: exploration.stall_steps must be >= 0 and exploration.stall_distance > 0, got "
-                          f"{ex.stall_steps} and {ex.stall_distance}")
+        bad("exploration.stall_steps", f"exploration.stall_steps must be >= 0 and exploration.stall_distance > 0, "
+                                       f"got {ex.stall_steps} and {ex.stall_distance}")
     if ex.push_tolerance < 0 or ex.push_backup < 0:
-        raise RecipeError(f"{path}: exploration.push_tolerance and exploration.push_backup must be >= 0, got "
-                          f"{ex.push_tolerance} and {ex.push_backup}")
+        bad("exploration.push_tolerance", f"exploration.push_tolerance and exploration.push_backup must be >= 0, got "
+                                          f"{ex.push_tolerance} and {ex.push_backup}")
     if ex.nodes < 1 or ex.temperature <= 0 or ex.eta <= 0 or ex.max_candidates < 1:
-        raise RecipeError(f"{path}: exploration: nodes and max_candidates must be >= 1, temperature and eta > 0; "
-                          f"got nodes={ex.nodes}, temperature={ex.temperature}, eta={ex.eta}, "
-                          f"max_candidates={ex.max_candidates}")
-    if recipe.policy.input_scale not in INPUT_SCALES:
-        raise RecipeError(f"{path}: policy.input_scale must be one of {', '.join(INPUT_SCALES)}, "
-                          f"got {recipe.policy.input_scale!r}")
-    if recipe.policy.motion_inputs not in MOTION_INPUTS:
-        raise RecipeError(f"{path}: policy.motion_inputs must be one of {', '.join(MOTION_INPUTS)}, "
-                          f"got {recipe.policy.motion_inputs!r}")
-    if recipe.policy.task_inputs not in TASK_INPUTS:
-        raise RecipeError(f"{path}: policy.task_inputs must be one of {', '.join(TASK_INPUTS)}, "
-                          f"got {recipe.policy.task_inputs!r}")
-    if recipe.policy.kind != "hierarchical" and (recipe.policy.motion_inputs != "all" or recipe.policy.target_prior
-                                                 or recipe.policy.task_inputs != "all"
-                                                 or recipe.policy.held_proximity or recipe.policy.goal_proximity):
-        raise RecipeError(f"{path}: policy.motion_inputs, policy.task_inputs, policy.target_prior, "
-                          f"policy.held_proximity and policy.goal_proximity shape π_lo "
-                          f"and π_hi, which only policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
-    if not isinstance(recipe.policy.obstacles, int) or not 0 <= recipe.policy.obstacles <= 4:
-        raise RecipeError(f"{path}: policy.obstacles must be an integer from 0 to 4 (nearest other objects "
-                          f"π_lo sees), got {recipe.policy.obstacles!r}")
-    if recipe.policy.obstacles and recipe.policy.kind != "hierarchical":
-        raise RecipeError(f"{path}: policy.obstacles {recipe.policy.obstacles}: obstacle features feed π_lo's "
-                          f"attention, which only policy.kind 'hierarchical' has (got {recipe.policy.kind!r})")
-    if recipe.policy.kind == "gaussian" and recipe.policy.input_scale != "uniform":
-        raise RecipeError(f"{path}: policy.input_scale {recipe.policy.input_scale!r}: the gaussian (PPO) policy "
-                          "scales its inputs uniformly; leave policy.input_scale at 'uniform'")
-    if recipe.policy.kind not in ("hierarchical", "flat", "gaussian"):
-        raise RecipeError(f"{path}: policy.kind must be 'hierarchical', 'flat' or 'gaussian', got {recipe.policy.kind!r}")
-    if recipe.train.algorithm not in ("imitation", "ppo"):
-        raise RecipeError(f"{path}: train.algorithm must be 'imitation' or 'ppo', got {recipe.train.algorithm!r}")
-    if (recipe.train.algorithm == "ppo") != (recipe.policy.kind == "gaussian"):
-        raise RecipeError(f"{path}: train.algorithm 'ppo' goes with policy.kind 'gaussian' (and only it); "
-                          f"got {recipe.train.algorithm!r} with {recipe.policy.kind!r}")
-    for key, sizes in (("env.goal_sizes", recipe.env.goal_sizes), ("eval.goal_sizes", recipe.eval.goal_sizes)):
-        if any(not 1 <= k <= recipe.objects for k in sizes):
-            raise RecipeError(f"{path}: {key} must lie in 1..objects ({recipe.objects}), got {sizes}")
-    from tamprl.domains.pickplace2d.geometry import TARGET_LAYOUTS
-
-    if recipe.env.targets not in TARGET_LAYOUTS:
-        raise RecipeError(f"{path}: env.targets must be one of {', '.join(TARGET_LAYOUTS)}, got {recipe.env.targets!r}")
-    if recipe.env.reward not in ("progress", "shaped"):
-        raise RecipeError(f"{path}: env.reward must be 'progress' or 'shaped', got {recipe.env.reward!r}")
-    return recipe
+        bad("exploration", f"exploration: nodes and max_candidates must be >= 1, temperature and eta > 0; "
+                           f"got nodes={ex.nodes}, temperature={ex.temperature}, eta={ex.eta}, "
+                           f"max_candidates={ex.max_candidates}")
+    if recipe.policy.kind not in POLICY_KINDS:
+        bad("policy.kind", f"policy.kind must be 'hierarchical', 'flat' or 'gaussian', got {recipe.policy.kind!r}")
+    if tr.algorithm not in ALGORITHMS:
+        bad("train.algorithm", f"train.algorithm must be 'imitation' or 'ppo', got {tr.algorithm!r}")
+    if (tr.algorithm == "ppo") != (recipe.policy.kind == "gaussian"):
+        bad("train.algorithm", f"train.algorithm 'ppo' goes with policy.kind 'gaussian' (and only it); "
+                               f"got {tr.algorithm!r} with {recipe.policy.kind!r}")
+    try:
+        recipe.domain.check_policy_kind(recipe.policy.kind)
+    except DomainConfigError as exc:
+        bad(str(exc).split()[0], str(exc))
+    ignored = _ignored_by_runtime(recipe)
+    if ignored:
+        where = f"train.algorithm {tr.algorithm!r}" if tr.algorithm == "ppo" else f"runtime.kind {rt.kind!r}"
+        bad(ignored[0], f"{', '.join(ignored)}: not read under {where}; remove "
+                        f"{'it' if len(ignored) == 1 else 'them'} (or choose the runtime that reads "
+                        f"{'it' if len(ignored) == 1 else 'them'})")

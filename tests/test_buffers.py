@@ -19,11 +19,12 @@ from tamprl.data import keys
 from tamprl.data.inspect import inspect_buffer
 
 README_PATH = "runs/smoke/buffers/motion"  # the path PLAIN_TORCHRL_SNIPPET opens
-NEG_KEYS = (*B.TASK_KEYS, "negative")
+TASK_KEYS, MOTION_KEYS = B.dataset_keys((keys.OBSERVATION, keys.LIDAR, keys.GOAL))  # the 2D domain's
+NEG_KEYS = (*TASK_KEYS, "negative")
 VOCABULARY = ["moveto-and-grasp", "transfer", "place-and-retreat"]
 
 
-def rows(first: int, n: int, names=B.MOTION_KEYS) -> TensorDict:
+def rows(first: int, n: int, names=MOTION_KEYS) -> TensorDict:
     """Rows ``first`` to ``first + n`` with the datasets' real keys; ``observation[:, 0]`` is the row's number."""
     i = torch.arange(first, first + n)
     f = i.float()[:, None]
@@ -38,7 +39,7 @@ def rows(first: int, n: int, names=B.MOTION_KEYS) -> TensorDict:
     return TensorDict({k: every[k] for k in names}, [n])
 
 
-def filled(capacity: int, total: int, names=B.MOTION_KEYS, chunk: int = 13) -> TensorDictReplayBuffer:
+def filled(capacity: int, total: int, names=MOTION_KEYS, chunk: int = 13) -> TensorDictReplayBuffer:
     """A buffer that saw ``total`` rows, a round of ``chunk`` at a time (it wraps past ``capacity``)."""
     buf = B.make_buffer(capacity, 8)
     for first in range(0, total, chunk):
@@ -63,10 +64,10 @@ def files_state(folder: Path) -> dict:
 
 # every buffer a run writes, by name: its keys, capacity, and rows seen (fewer, as many, more than capacity)
 CASES = {
-    "task": (B.TASK_KEYS, 100, 37),
-    "motion": ((*B.MOTION_KEYS, keys.PIXELS), 64, 20),
-    "explore_task": (B.TASK_KEYS, 50, 130),
-    "explore_motion": (B.MOTION_KEYS, 39, 39),
+    "task": (TASK_KEYS, 100, 37),
+    "motion": ((*MOTION_KEYS, keys.PIXELS), 64, 20),
+    "explore_task": (TASK_KEYS, 50, 130),
+    "explore_motion": (MOTION_KEYS, 39, 39),
     "neg": (NEG_KEYS, 30, 1),
 }
 
@@ -166,7 +167,7 @@ def test_unreadable_metadata_is_refused_naming_the_file(tmp_path, saver):
         metadata.append(B.RECORD)
     for i, (name, content) in enumerate((name, content) for name in metadata for content in ("", "{}", "[1, 2")):
         folder = tmp_path / f"b{i}"
-        buf = filled(40, 30, B.TASK_KEYS)
+        buf = filled(40, 30, TASK_KEYS)
         B.save_buffer(buf, folder) if saver == "save_buffer" else buf.dumps(folder)
         (folder / name).write_text(content)
         with pytest.raises(B.DamagedBuffer, match=re.escape(str(folder / name))):
@@ -176,7 +177,7 @@ def test_unreadable_metadata_is_refused_naming_the_file(tmp_path, saver):
 
 
 def test_inspect_names_abstract_actions_from_the_saved_vocabulary(tmp_path):
-    buf = filled(100, 37, B.TASK_KEYS)
+    buf = filled(100, 37, TASK_KEYS)
     B.save_buffer(buf, tmp_path / "named", vocabulary=VOCABULARY)
     B.save_buffer(buf, tmp_path / "plain")
     named = inspect_buffer(tmp_path / "named")

@@ -1,6 +1,7 @@
 # Flat imitation baseline (paper 4.1: 21% at 1 object, 1.5% at 2): one MLP from observation + LIDAR + goal to control, same data and budget as the hierarchical recipe.
-domain: pickplace2d
-objects: 1
+domain:
+  name: pickplace2d
+  objects: 1
 seed: 0
 collect:
   episodes_per_round: 20

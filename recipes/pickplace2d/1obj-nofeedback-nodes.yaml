@@ -2,8 +2,9 @@
 # ablation (paper 4.1), on the same node runtime as the feedback variants that extend
 # this file: a task and a motion node as Ray actors, the training actor beside them,
 # supervision only from the problem distribution. Budget 30 min.
-domain: pickplace2d
-objects: 1
+domain:
+  name: pickplace2d
+  objects: 1
 seed: 0
 collect:
   action_noise: 0.2  # perturbed execution, clean labels (DART)

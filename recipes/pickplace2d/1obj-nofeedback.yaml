@@ -1,6 +1,7 @@
 # 2D pick-place, 1 object, state observations, no feedback (issue 3 target: >= 95%).
-domain: pickplace2d
-objects: 1
+domain:
+  name: pickplace2d
+  objects: 1
 seed: 0
 collect:
   episodes_per_round: 20

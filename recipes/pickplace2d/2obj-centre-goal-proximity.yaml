@@ -4,5 +4,5 @@
 # flipping between grasping and placing an object already on its target.
 #   tamprl eval RUN/checkpoint.pt --episodes 200 --seed 2000000 --targets edges
 extends: 2obj-centre-proximity.yaml
-policy:
+domain:
   goal_proximity: true

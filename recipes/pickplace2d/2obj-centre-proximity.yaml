@@ -3,5 +3,5 @@
 # It is a distance, not a position, so it means the same at the edges:
 #   tamprl eval RUN/checkpoint.pt --episodes 200 --seed 2000000 --targets edges
 extends: 2obj-centre.yaml
-policy:
+domain:
   held_proximity: true

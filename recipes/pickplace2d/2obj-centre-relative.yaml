@@ -5,5 +5,5 @@
 # at an edge target, in states it read through positions never seen in training.
 #   tamprl eval RUN/checkpoint.pt --episodes 200 --seed 2000000 --targets edges
 extends: 2obj-centre-goal-proximity.yaml
-policy:
+domain:
   task_inputs: relative

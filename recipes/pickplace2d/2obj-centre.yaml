@@ -5,8 +5,7 @@
 # only the attention (relative displacements) and the gripper flag, π_hi's target slot
 # starts from the held object's goal target.
 extends: 2obj.yaml
-env:
+domain:
   targets: centre
-policy:
   motion_inputs: relative
   target_prior: true

@@ -2,8 +2,10 @@
 # ablation (paper 4.1), on the same node runtime as the feedback variants that extend
 # this file: a task and a motion node as Ray actors, the training actor beside them,
 # supervision only from the problem distribution. Budget 30 min.
-domain: pickplace2d
-objects: 2
+domain:
+  name: pickplace2d
+  objects: 2
+  obstacles: 2  # π_lo sees the 2 nearest other objects from the grasp point
 seed: 0
 collect:
   action_noise: 0.2  # perturbed execution, clean labels (DART)
@@ -21,7 +23,5 @@ runtime:
   publish_every: 500
   train_steps_per_plan: 30  # gradient steps per delivered plan, at most
   round_min: 1.0
-policy:
-  obstacles: 2  # π_lo sees the 2 nearest other objects from the grasp point
 buffers:
   capacity: 1000000

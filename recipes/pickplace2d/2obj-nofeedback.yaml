@@ -1,6 +1,7 @@
 # 2D pick-place, 2 objects, state observations, no feedback (issue 3 target: >= 85% in <= 60 min; 40 rounds take about 18 min).
-domain: pickplace2d
-objects: 2
+domain:
+  name: pickplace2d
+  objects: 2
 seed: 0
 collect:
   episodes_per_round: 20

@@ -2,11 +2,11 @@
 # the same env, a tanh-Gaussian policy from observation + LIDAR + goal, the dense reward
 # (object progress + reaching progress + success bonus). Its time budget is at least the
 # CPU time the tamp-feedback recipe gets (2 cores, 30 min).
-domain: pickplace2d
-objects: 2
-seed: 0
-env:
+domain:
+  name: pickplace2d
+  objects: 2
   reward: shaped
+seed: 0
 collect:
   workers: 2  # env processes (MultiSyncCollector)
 train:

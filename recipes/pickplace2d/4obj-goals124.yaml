@@ -2,6 +2,6 @@
 # in training; test on goals that move 3:
 #   tamprl eval RUN/checkpoint.pt --episodes 200 --seed 2000000 --goal-sizes 3
 extends: 5obj-noprox-tamp.yaml
-objects: 4
-env:
+domain:
+  objects: 4
   goal_sizes: [1, 2, 4]

@@ -2,8 +2,11 @@
 # ablation (paper 4.1), on the same node runtime as the feedback variants that extend
 # this file: a task and a motion node as Ray actors, the training actor beside them,
 # supervision only from the problem distribution. Budget 90 min.
-domain: pickplace2d
-objects: 5
+domain:
+  name: pickplace2d
+  objects: 5
+  clearance: 0.2  # plans pass obstacles 0.2 off, not 0.05: room for π_lo's tracking error (82.5% against 78.5%)
+  obstacles: 2  # π_lo sees the 2 nearest other objects from the grasp point
 seed: 0
 collect:
   action_noise: 0.2  # perturbed execution, clean labels (DART)
@@ -21,9 +24,5 @@ runtime:
   publish_every: 500
   train_steps_per_plan: 75  # gradient steps per delivered plan, at most
   round_min: 3.0
-planner:
-  clearance: 0.2  # plans pass obstacles 0.2 off, not 0.05: room for π_lo's tracking error (82.5% against 78.5%)
-policy:
-  obstacles: 2  # π_lo sees the 2 nearest other objects from the grasp point
 buffers:
   capacity: 2000000

@@ -2,7 +2,8 @@
 # PPO recipe on the 5-object env. Its time budget is at least the CPU time the
 # 5-object tamp-feedback recipe gets (2 cores, 90 min).
 extends: 2obj-ppo.yaml
-objects: 5
+domain:
+  objects: 5
 train:
   time_budget_min: 95
 eval:

@@ -3,5 +3,5 @@
 # fourth task-feedback run's main transfer failure was π_hi not switching to place
 # with the object 0.01-0.07 from its target.
 extends: 5obj-noprox-task.yaml
-policy:
+domain:
   held_proximity: true

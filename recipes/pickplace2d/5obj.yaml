@@ -2,5 +2,5 @@
 # held object's distance to its goal target (policy.held_proximity), as the fifth
 # task-feedback run: the two recipes differ only in feedback.motion.
 extends: 5obj-noprox-tamp.yaml
-policy:
+domain:
   held_proximity: true

@@ -1,7 +1,8 @@
 # The node architecture (paper 3.1) in one process: task, motion and training nodes
 # stepped round-robin, with motion and task feedback after two weight versions. About 2 minutes.
-domain: pickplace2d
-objects: 1
+domain:
+  name: pickplace2d
+  objects: 1
 seed: 0
 collect:
   action_noise: 0.2

@@ -1,8 +1,9 @@
 # The node architecture (paper 3.1) on Ray: task, motion, exploration and training nodes
 # as actors (a local Ray instance starts), motion and task feedback after two weight
 # versions. About 2 minutes.
-domain: pickplace2d
-objects: 1
+domain:
+  name: pickplace2d
+  objects: 1
 seed: 0
 collect:
   action_noise: 0.2

@@ -1,7 +1,8 @@
 # The whole pipeline in about a minute on 2 cores: expert collection with a TorchRL
 # Collector, memmap buffers, π_hi/π_lo training, held-out evaluation, checkpoint, plot.
-domain: pickplace2d
-objects: 1
+domain:
+  name: pickplace2d
+  objects: 1
 seed: 0
 collect:
   episodes_per_round: 6

@@ -13,6 +13,7 @@ from tqdm import tqdm
 
 from tamprl.policies.cpu import small_net_cpu_mode
 from tamprl.recipes import Recipe
+from tamprl.seeds import derive
 
 
 class PPOTrainer:
@@ -23,23 +24,21 @@ class PPOTrainer:
         from torchrl.objectives.value import GAE
 
         from tamprl.data.run_log import RunLog
-        from tamprl.domains.pickplace2d import geometry as geo
-        from tamprl.domains.pickplace2d.env import goal_dim, obs_dim
         from tamprl.policies.gaussian import value_net
-        from tamprl.train import build_policy, read_checkpoint
+        from tamprl.policies.kinds import build_policy
+        from tamprl.training.checkpoints import read_checkpoint
 
         self.recipe, self.run_dir = recipe, Path(run_dir)
         self.progress, self.verbose = progress, verbose
         small_net_cpu_mode()
         torch.manual_seed(recipe.seed)
         p = recipe.ppo
-        n = recipe.objects
-        self.policy = build_policy(recipe)
-        self.critic = value_net(obs_dim(n) + geo.LIDAR_BEAMS + goal_dim(n), tuple(recipe.policy.motion_hidden))
+        self.domain = recipe.make_domain()
+        self.policy = build_policy(recipe, self.domain)
+        inputs = self.domain.policy_inputs().flat_keys
+        self.critic = value_net(inputs, sum(self.domain.key_dim(k) for k in inputs), tuple(recipe.policy.motion_hidden))
         with torch.no_grad():  # materialize the lazy pieces with one forward
-            from tamprl.domains.pickplace2d.env import PickPlace2DEnv
-
-            td = PickPlace2DEnv(n).reset()
+            td = self.domain.make_env().reset()
             self.policy(td)
             self.critic(td)
         self.advantage = GAE(gamma=p.gamma, lmbda=p.lmbda, value_network=self.critic, average_gae=True)
@@ -63,16 +62,19 @@ class PPOTrainer:
     def eval_policy(self):
         return self.policy
 
+    @property
+    def supervision_rows(self) -> int:
+        """Env frames learned from so far (0: the run learned nothing)."""
+        return self.frames
+
     def _make_collector(self):
         from torchrl.collectors import Collector, MultiSyncCollector
 
         from tamprl.data.collection import env_factory
 
         r = self.recipe
-        seed = r.seed * 100_003 + self.round
         workers = r.collect.workers
-        make = [env_factory(r.objects, seed * 7919 + i, reward=r.env.reward, goal_sizes=tuple(r.env.goal_sizes),
-                            targets=r.env.targets) for i in range(workers)]
+        make = [env_factory(r.domain_name, r.domain, derive(r.seed, "ppo-env", self.round, i)) for i in range(workers)]
         frames = r.ppo.frames_per_round
         # The actor is feed-forward: it needs no InitTracker (TorchRL 0.14 warns otherwise).
         opts = dict(frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
@@ -81,7 +83,9 @@ class PPOTrainer:
         return MultiSyncCollector(make, self.policy, **opts)
 
     def run(self, logger=None) -> list[dict]:
-        from tamprl.train import _atomic_torch_save, evaluate, log_round, plot_history
+        from tamprl.evaluation import evaluate
+        from tamprl.training.checkpoints import atomic_save
+        from tamprl.training.reporting import log_round, plot_history
 
         r, p = self.recipe, self.recipe.ppo
         start = time.perf_counter() - self.elapsed
@@ -113,9 +117,8 @@ class PPOTrainer:
                             losses[k] += float(out[k].detach())
                         updates += 1
                 self._collector.update_policy_weights_()
-                ev = evaluate(self.policy, r.objects, r.eval.episodes, r.eval.seed, run_log=self.run_log,
-                              weights_version=self.round + 1, goal_sizes=r.eval.goal_sizes or r.env.goal_sizes,
-                              targets=r.env.targets)
+                ev = evaluate(self.policy, self.domain, r.eval.episodes, r.eval.seed, run_log=self.run_log,
+                              weights_version=self.round + 1)
                 self.round += 1
                 self.elapsed = time.perf_counter() - start
                 row = {"round": self.round, "wall_s": round(self.elapsed, 1), "frames": self.frames,
@@ -128,10 +131,10 @@ class PPOTrainer:
                     tqdm.write(f"round {self.round}/{r.train.rounds}  {self.elapsed / 60:.1f} min  frames {self.frames}  "
                                f"reward/step {row['train_reward_per_step']:.4f}  eval success {ev.success_rate:.0%}")
                 self.run_dir.mkdir(parents=True, exist_ok=True)
-                _atomic_torch_save({"recipe": r.to_dict(), "policy": self.policy.state_dict(),
-                                    "critic": self.critic.state_dict(), "opt": self.opt.state_dict(),
-                                    "round": self.round, "elapsed": self.elapsed, "history": self.history,
-                                    "frames": self.frames, "domain": r.domain}, self.run_dir / "checkpoint.pt")
+                atomic_save({"recipe": r.to_dict(), "policy": self.policy.state_dict(),
+                             "critic": self.critic.state_dict(), "opt": self.opt.state_dict(),
+                             "round": self.round, "elapsed": self.elapsed, "history": self.history,
+                             "frames": self.frames, "domain": r.domain_name}, self.run_dir / "checkpoint.pt")
                 plot_history(self.history, r, self.run_dir)
                 if finished():
                     break

@@ -29,16 +29,15 @@ from tamprl.data import keys
 # D_task and D_motion from the base problems; the same from problems the exploration
 # node sent back (task feedback); D_neg, abstract actions the execution monitor rejected.
 BUFFER_NAMES = ("task", "motion", "explore_task", "explore_motion", "neg")
-OBSERVATION_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL)  # the 2D domain's; a domain names its own
 
 
-def dataset_keys(observation_keys: tuple[str, ...] = OBSERVATION_KEYS) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The task and the motion dataset's keys: what the policies read, and their labels."""
+def dataset_keys(observation_keys: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The task and the motion dataset's keys: what the policies read (the domain's
+    ``observation_keys``), and their labels."""
     return ((*observation_keys, keys.TASK, keys.TASK_PARAMS, keys.PLAN_ID),
             (*observation_keys, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.ACTION))
 
 
-TASK_KEYS, MOTION_KEYS = dataset_keys()
 OPTIONAL_KEYS = (keys.PIXELS,)  # kept in both datasets when the env produces them
 
 # How to open a saved buffer with TorchRL and tensordict alone (the README quotes it).
@@ -76,8 +75,7 @@ def make_buffer(capacity: int, batch_size: int = 256) -> TensorDictReplayBuffer:
     return TensorDictReplayBuffer(storage=LazyMemmapStorage(capacity), batch_size=batch_size)
 
 
-def supervision(frames: TensorDictBase, observation_keys: tuple[str, ...] = OBSERVATION_KEYS,
-                ) -> tuple[TensorDictBase, TensorDictBase]:
+def supervision(frames: TensorDictBase, observation_keys: tuple[str, ...]) -> tuple[TensorDictBase, TensorDictBase]:
     """Rows the expert vouched for, split into the task and the motion dataset's keys."""
     task_keys, motion_keys = dataset_keys(observation_keys)
     frames = frames.reshape(-1)
@@ -211,6 +209,23 @@ def load_buffer(path: str | os.PathLike, capacity: int | None = None, batch_size
         if len(part):  # TorchRL refuses to extend by nothing
             buffer.extend(part)
     return buffer
+
+
+def check_run_buffers(folder: str | os.PathLike, capacity: int) -> None:
+    """Verifies a run's saved buffers (``RUN_DIR/buffers``) and that each fits
+    ``capacity``, reading nothing into memory: what a runtime that loads them
+    elsewhere (the Ray training actor) checks first, so a damaged or oversized one is
+    refused by name before any actor starts."""
+    for name in BUFFER_NAMES:
+        path = Path(folder) / name
+        if not path.exists() and path.with_name(path.name + ".old").exists():
+            path = path.with_name(path.name + ".old")
+        if not saved(path):
+            continue
+        info = verify_buffer(path)
+        if info.rows > capacity:
+            raise ValueError(f"{path}: holds {info.rows} rows, more than buffers.capacity {capacity} "
+                             f"(set buffers.capacity={info.rows} or more)")
 
 
 def _oldest_first(data: TensorDictBase, rows: int, oldest: int) -> list[TensorDictBase]:

@@ -18,31 +18,32 @@ from tqdm import tqdm
 from tamprl.data import buffers as B
 from tamprl.data import keys
 from tamprl.policies.cpu import small_net_cpu_mode
+from tamprl.seeds import derive
 
 
-def make_env(n_objects: int, seed: int, pixels: bool = False, pixel_size: int = 80, reward: str = "progress",
-             goal_sizes=(), targets: str = "row"):
-    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+def make_env(domain_name: str, config, seed: int, pixels: bool = False, pixel_size: int = 80):
+    """The domain's env (the domain is rebuilt from its name and recipe section: both
+    pickle, so worker processes get constructors, not instances)."""
+    from tamprl.domains import make_domain
 
-    return PickPlace2DEnv(n_objects, seed=seed, pixels=pixels, pixel_size=pixel_size, reward=reward,
-                          goal_sizes=goal_sizes, targets=targets)
+    return make_domain(domain_name, config).make_env(seed=seed, pixels=pixels, pixel_size=pixel_size)
 
 
-def env_factory(n_objects: int, seed: int, **kwargs):
+def env_factory(domain_name: str, config, seed: int, **kwargs):
     """A picklable env constructor for collector worker processes."""
-    return partial(make_env, n_objects, seed, **kwargs)
+    return partial(make_env, domain_name, config, seed, **kwargs)
 
 
-def make_expert(domain: str, n_objects: int, action_noise: float, seed: int, run_dir=None, node: str = "expert",
-                domain_options: dict | None = None):
+def make_expert(domain_name: str, config, action_noise: float, seed: int, run_dir=None, node: str = "expert"):
     from tamprl.data.run_log import RunLog
+    from tamprl.domains import make_domain
     from tamprl.tamp.expert import ExpertPolicy
     from tamprl.tamp.run import make_solver
 
     small_net_cpu_mode()
     log = RunLog(run_dir) if run_dir is not None else None
-    solver = make_solver(domain, **(domain_options or {}))
-    return ExpertPolicy(solver, n_objects, action_noise=action_noise, seed=seed, run_log=log, node=node)
+    solver = make_solver(make_domain(domain_name, config))
+    return ExpertPolicy(solver, action_noise=action_noise, seed=seed, run_log=log, node=node)
 
 
 @dataclass
@@ -62,28 +63,29 @@ class SupervisionCollector:
     a time. The TorchRL collector (and its worker processes) lives across calls: starting
     worker processes costs seconds, a training round should not pay it every time."""
 
-    def __init__(self, domain: str, n_objects: int, seed: int, workers: int = 1, action_noise: float = 0.0,
-                 pixels: bool = False, pixel_size: int = 80, run_dir=None, goal_sizes=(), targets: str = "row",
-                 domain_options: dict | None = None):
-        """``run_dir``: the experts log their plans and trajectories to its event log;
-        ``domain_options``: the experts' domain settings (``Recipe.domain_options``)."""
+    def __init__(self, domain_name: str, config, seed: int, workers: int = 1, action_noise: float = 0.0,
+                 pixels: bool = False, pixel_size: int = 80, run_dir=None):
+        """``domain_name``, ``config``: the recipe's domain and its section; ``run_dir``:
+        the experts log their plans and trajectories to its event log."""
         from torchrl.collectors import Collector, MultiSyncCollector
 
-        from tamprl.domains.pickplace2d.env import STEPS_PER_OBJECT
+        from tamprl.domains import domain_class
 
         self.workers = workers
-        steps = STEPS_PER_OBJECT * n_objects
-        seeds = [seed * 1_000 + w for w in range(workers)] if workers > 1 else [seed]
-        envs = [partial(make_env, n_objects, s, pixels, pixel_size, goal_sizes=tuple(goal_sizes), targets=targets)
-                for s in seeds]
-        experts = [partial(make_expert, domain, n_objects, action_noise, s, run_dir, f"expert-{w}", domain_options)
+        self.observation_keys = domain_class(domain_name).observation_keys
+        seeds = [derive(seed, "collect-worker", w) for w in range(workers)] if workers > 1 else [seed]
+        envs = [partial(make_env, domain_name, config, s, pixels, pixel_size) for s in seeds]
+        experts = [partial(make_expert, domain_name, config, action_noise, s, run_dir, f"expert-{w}")
                    for w, s in enumerate(seeds)]
+        first = envs[0]()
+        steps = first.max_steps  # one episode's frames per worker and batch
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             if workers == 1:
-                self._collector = Collector(envs[0](), experts[0](), frames_per_batch=steps, total_frames=-1,
+                self._collector = Collector(first, experts[0](), frames_per_batch=steps, total_frames=-1,
                                             auto_register_policy_transforms=False)
             else:
+                first.close()
                 self._collector = MultiSyncCollector(envs, policy_factory=experts, frames_per_batch=steps * workers,
                                                      total_frames=-1, auto_register_policy_transforms=False)
         self._batches = iter(self._collector)
@@ -100,7 +102,7 @@ class SupervisionCollector:
             warnings.simplefilter("ignore")
             while stats.episodes < episodes:
                 batch = next(self._batches)
-                task_td, motion_td = B.supervision(batch)
+                task_td, motion_td = B.supervision(batch, self.observation_keys)
                 if len(task_td):
                     task_buffer.extend(task_td)
                     motion_buffer.extend(motion_td)

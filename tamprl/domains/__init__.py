@@ -1,19 +1,48 @@
-"""Domain registry: one folder per domain, looked up by name."""
+"""The domain registry: a domain is a folder under ``tamprl/domains/`` plus one
+``register_domain`` line here. Entries are import paths, resolved on first use, so
+importing tamprl loads no simulator and no generic module imports a domain folder."""
 
 from __future__ import annotations
 
-KNOWN_DOMAINS = ("pickplace2d",)
+import importlib
+
+from tamprl.domains.base import ActionVocabulary, Domain, DomainConfig, DomainConfigError, PolicyInputs
+
+__all__ = ["DEFAULT_DOMAIN", "ActionVocabulary", "Domain", "DomainConfig", "DomainConfigError", "PolicyInputs", "UnknownDomain",
+           "domain_class", "known_domains", "make_domain", "register_domain"]
+
+_REGISTRY: dict[str, str] = {}
 
 
 class UnknownDomain(ValueError):
     pass
 
 
-def get_domain(name: str, **options):
-    """The TAMP domain object for ``name`` (imported lazily: domains pull in simulators);
-    ``options`` go to its constructor (the recipe's ``planner`` section)."""
-    if name == "pickplace2d":
-        from tamprl.domains.pickplace2d.domain import PickPlace2DDomain
+def register_domain(name: str, target: str) -> None:
+    """``target``: ``"package.module:ClassName"`` of a :class:`Domain` subclass."""
+    _REGISTRY[name] = target
 
-        return PickPlace2DDomain(**options)
-    raise UnknownDomain(f"unknown domain {name!r}; known domains: {', '.join(KNOWN_DOMAINS)}")
+
+def known_domains() -> tuple[str, ...]:
+    return tuple(sorted(_REGISTRY))
+
+
+def domain_class(name: str) -> type[Domain]:
+    if name not in _REGISTRY:
+        raise UnknownDomain(f"unknown domain {name!r}; known domains: {', '.join(known_domains())}")
+    module, _, cls = _REGISTRY[name].partition(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_domain(name: str, config: DomainConfig | dict | None = None) -> Domain:
+    """The domain ``name`` with its recipe section (a config instance, a mapping of
+    its keys, or None for the defaults)."""
+    cls = domain_class(name)
+    if isinstance(config, dict):
+        config = cls.config_class(**config)
+    return cls(config)
+
+
+register_domain("pickplace2d", "tamprl.domains.pickplace2d.domain:PickPlace2DDomain")
+
+DEFAULT_DOMAIN = "pickplace2d"  # a recipe without a domain section, and tamprl plan without --domain

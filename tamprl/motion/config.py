@@ -38,8 +38,6 @@ class SCOConfig:
     # Inequality rows further than this from violation are left out of the QP (they
     # cannot become active inside the trust region unless it is this large).
     inactive_margin: float = 0.6
-    # Smoothness weight per state dimension (x, y, theta).
-    smooth_weights: tuple[float, ...] = (1.0, 1.0, 0.5)
     # Weight of the rollout-deviation term (paper 3.3) when a reference is given.
     deviation_weight: float = 1.0
     # Scale of the smoothness term when a reference is given. The deviation cost is

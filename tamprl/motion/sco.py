@@ -43,6 +43,9 @@ class TrajectoryProblem:
     # Without it SCO can "jump" an obstacle between two collision-checked samples.
     max_step: np.ndarray | None = None
     name: str = ""
+    # Smoothness weight per state dimension (the domain's: 2D (x, y, theta) weighs the
+    # heading half); None weighs every dimension 1.
+    smooth_weights: np.ndarray | None = None
 
 
 @dataclass
@@ -119,7 +122,7 @@ class SCOSolver:
     def __init__(self, config: SCOConfig | None = None, capture_qps: bool = False):
         self.config = config or SCOConfig()
         self.capture_qps = capture_qps
-        self._ops: dict[tuple[int, int], tuple[sp.csr_matrix, sp.csc_matrix]] = {}
+        self._ops: dict[tuple, tuple[sp.csr_matrix, sp.csc_matrix]] = {}  # (T, d, weights)
 
     # -- constraint evaluation (vectorized over samples; loops only over blocks) --
     def _linearize(self, blocks: list[ConstraintBlock], traj: np.ndarray, max_step=None,
@@ -233,8 +236,10 @@ class SCOSolver:
         z = np.array(problem.init, dtype=np.float64)
         T, d = z.shape
         n = T * d
-        weights = np.asarray(cfg.smooth_weights[:d], dtype=np.float64)
-        key = (T, d)
+        weights = np.ones(d) if problem.smooth_weights is None else np.asarray(problem.smooth_weights, np.float64)
+        if weights.shape != (d,):
+            raise ValueError(f"{problem.name}: smooth_weights has shape {weights.shape}, the trajectory {d} dimensions")
+        key = (T, d, weights.tobytes())
         if key not in self._ops:  # same horizon, same operators: build them once
             L0 = _difference_operator(T, weights)
             self._ops[key] = (L0, (L0.T @ L0).tocsc())

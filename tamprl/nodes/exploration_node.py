@@ -41,6 +41,7 @@ from tensordict import TensorDict
 from tamprl.data import keys
 from tamprl.nodes.messages import TaskRequest
 from tamprl.policies.cpu import small_net_cpu_mode
+from tamprl.seeds import training_problem_seed
 
 # Why a proposal was rejected (the ``reason`` of a negative row and of a request).
 PRECONDITION, PREMATURE, DELAYED, UNFINISHED = "precondition", "premature", "delayed", "unfinished"
@@ -57,16 +58,13 @@ def exploration_allowed(cfg, episodes: int, plans: int) -> bool:
 
 class ExplorationNode:
     def __init__(self, recipe, q_task, neg_buffer, weights, seed: int, run_log=None, name: str = "explore-0"):
-        from tamprl.domains import get_domain
-        from tamprl.domains.pickplace2d.env import PickPlace2DEnv
-
         small_net_cpu_mode()
         self.recipe = recipe
         self.cfg = recipe.exploration
-        self.domain = get_domain(recipe.domain)
+        self.domain = recipe.make_domain()
+        self.vocabulary = self.domain.vocabulary
         self.q_task, self.neg_buffer, self.weights = q_task, neg_buffer, weights
-        self.n_objects = recipe.objects
-        self.env = PickPlace2DEnv(recipe.objects, seed=seed)
+        self.env = self.domain.make_env(seed=seed)
         self.rng = np.random.default_rng(seed)
         self.gen = torch.Generator().manual_seed(int(seed) % (2**63))
         self.run_log = run_log
@@ -74,11 +72,10 @@ class ExplorationNode:
         self.after = recipe.feedback.task_after
         self._policy = None
         self._version = -1
-        # π_lo and π_hi in NumPy for one state (motion_numpy, task_numpy); False: the
-        # torch modules (the reference in tools/bench_exploration.py)
-        self.numpy_motion = True
-        self.numpy_task = True
-        self.numpy_env = True  # with both: step with env.advance, not env.step (the same step)
+        # π_hi and π_lo for one state through the domain's fast steps, the env through its
+        # advance; False: the torch modules and env.step (the reference in
+        # tools/bench_exploration.py; the same rollout)
+        self.fast = True
         self.stats = {"episodes": 0, "successes": 0, "negatives": 0, "requests": 0, "dropped": 0, "abandoned": 0,
                       PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0, COLLISION: 0,
                       RECOVERY: 0, STALLED: 0}
@@ -90,10 +87,10 @@ class ExplorationNode:
         if state is None or version < self.after:
             return None
         if version != self._version:
-            from tamprl.train import build_policy
+            from tamprl.policies.kinds import build_policy
 
             if self._policy is None:
-                self._policy = build_policy(self.recipe)
+                self._policy = build_policy(self.recipe, self.domain)
             self._policy.load_state_dict(state)
             self._policy.eval()
             self._version = version
@@ -103,18 +100,12 @@ class ExplorationNode:
         policy = self.policy()
         if policy is None:
             return {"waiting": 1}
-        from tamprl.domains.pickplace2d.world import sample_problem
-
-        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)), self.recipe.env.goal_sizes,
-                                 self.recipe.env.targets)
-        return self.explore(policy, problem)
+        return self.explore(policy, self.domain.sample_problem(training_problem_seed(self.rng)))
 
     # -- algorithm 3 --
     def _sample(self, task_policy, logits, temperature: float, tried: set[str]) -> str | None:
         """A proposal drawn from softmax(logits / temperature), type first and then the
         slots of that type; proposals already tried at this state are drawn again."""
-        from tamprl.domains.pickplace2d import features
-
         logits = torch.as_tensor(logits)  # NumPy logits from task_numpy: one draw path for both
         for _ in range(50):
             heads = task_policy.heads(logits)
@@ -122,7 +113,7 @@ class ExplorationNode:
             heads = task_policy.heads(logits, torch.tensor(t))
             params = [int(torch.multinomial(torch.softmax(h / temperature, -1), 1, generator=self.gen))
                       for h in heads[1:]]
-            a = features.action_name(t, params)
+            a = self.vocabulary.name(t, params)
             if a not in tried:
                 return a
         return None
@@ -139,30 +130,23 @@ class ExplorationNode:
     @torch.no_grad()
     def explore(self, policy, problem) -> dict:
         """One monitored rollout of ``policy`` on ``problem``: what it added."""
-        from tamprl.domains.pickplace2d import features
-        from tamprl.domains.pickplace2d.motion_numpy import NumpyMotionStep
-        from tamprl.domains.pickplace2d.task_numpy import NumpyTaskStep
-        from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, travel
-
-        env, dom, cfg = self.env, self.domain, self.cfg
+        env, dom, cfg, vocab = self.env, self.domain, self.cfg, self.vocabulary
         task_policy = policy.task_policy
-        motion = NumpyMotionStep(policy, env.n_objects) if self.numpy_motion else None  # one state: see its module
-        fast_task = NumpyTaskStep(task_policy, env.n_objects) if self.numpy_task else None  # likewise
-        started = None  # the action ``motion`` was last started for
+        steps = dom.fast_steps(policy) if self.fast else None  # one state at a time: see the domain's
+        started = None  # the action ``steps`` was last started for
         td = env.reset_problem(problem)
-        numpy_loop = self.numpy_env and motion is not None and fast_task is not None
-        if numpy_loop:  # plain tensors, stepped with env.advance: TensorDicts are most of env.step's time
-            td = {k: td[k] for k in (keys.OBSERVATION, keys.LIDAR, keys.GOAL)}
+        obs_keys = dom.observation_keys
+        if steps is not None:  # plain tensors, stepped by the domain's advance: TensorDicts are most of env.step's time
+            td = {k: td[k] for k in obs_keys}
         negatives: list[TensorDict] = []
-        requests: list[tuple[str, World]] = []
+        requests: list[tuple[str, object]] = []
         mistakes: set[tuple[int, str, str]] = set()  # (segment, reason, action): one row each
         current: str | None = None
         segment = 0
-        layout = problem.world.targets
-        trusted = World.from_sim(env.sim, layout)  # the state of the last action transition
+        trusted = dom.world_from_env(env)  # the state of the last action transition
         stuck, success, abandoned, collided, stalled = 0, False, False, False, False
-        path = []  # robot x, y per step, for the run log
-        recent: deque[World] = deque(maxlen=cfg.push_backup + 1)  # for a collision's request
+        path = []  # the robot's point per step, for the run log
+        recent: deque = deque(maxlen=cfg.push_backup + 1)  # for a collision's request
         resting, own = None, -1  # where objects were when the running action started; its object
         poses: deque[np.ndarray] = deque(maxlen=max(cfg.stall_steps, 1))  # robot poses in the running action
 
@@ -170,16 +154,15 @@ class ExplorationNode:
             if (segment, reason, action) in mistakes:
                 return
             mistakes.add((segment, reason, action))
-            task, params = features.label(action)
+            task, params = vocab.label(action)
             negatives.append(TensorDict({
-                keys.OBSERVATION: td[keys.OBSERVATION].clone(), keys.LIDAR: td[keys.LIDAR].clone(),
-                keys.GOAL: td[keys.GOAL].clone(), keys.TASK: torch.tensor(task),
+                **{k: td[k].clone() for k in obs_keys}, keys.TASK: torch.tensor(task),
                 keys.TASK_PARAMS: torch.tensor(params), keys.PLAN_ID: torch.tensor(-1),
                 "negative": torch.tensor(True),
             }, batch_size=[]))
             self.stats[reason] += 1
 
-        def request(reason: str, world: World, outranks: bool = False) -> None:
+        def request(reason: str, world, outranks: bool = False) -> None:
             """Keep a request (one per reason, ``requests_per_episode`` at most); one that
             ``outranks`` takes the last place when they are all taken."""
             if any(r == reason for r, _ in requests):
@@ -190,8 +173,8 @@ class ExplorationNode:
                 requests[-1] = (reason, world.copy())
 
         for _ in range(env.max_steps):
-            world = World.from_sim(env.sim, layout)
-            path.append(world.robot[:2].copy())
+            world = dom.world_from_env(env)
+            path.append(dom.robot_point(td[keys.OBSERVATION].numpy()).copy())
             recent.append(world)
             if cfg.push_tolerance > 0 and current is not None and self._pushed(world, resting, own):
                 request(COLLISION, recent[0])
@@ -203,20 +186,20 @@ class ExplorationNode:
                 if cfg.push_ends_rollout:
                     break
                 resting = world.obj_pos.copy()  # the next push counts from where things lie now
-            if fast_task is not None:
-                obs, goal = td[keys.OBSERVATION].numpy(), td[keys.GOAL].numpy()
-                logits = fast_task.logits(obs, goal)
-                task, params = fast_task.choose(obs, goal, logits)
+            if steps is not None:
+                inputs = {k: v.numpy() for k, v in td.items()}
+                logits = steps.logits(inputs)
+                task, params = steps.choose(inputs, logits)
             else:
                 logits = task_policy.logits(td)
                 task, params = task_policy.choose(td, logits)
-            proposal = features.action_name(int(task), [int(p) for p in params])
+            proposal = vocab.name(int(task), [int(p) for p in params])
             done = current is None or dom.postconditions_hold(world, current)
             watch_stall = cfg.stall_steps > 0
             if watch_stall:
                 poses.append(world.robot)  # World.from_sim builds fresh arrays each step
             full = watch_stall and len(poses) == cfg.stall_steps
-            if full and not done and travel(np.asarray(poses)) < cfg.stall_distance:
+            if full and not done and dom.travel(np.asarray(poses)) < cfg.stall_distance:
                 request(STALLED, world, outranks=True)  # the state π_lo cannot leave: the one to relabel
                 self.stats[STALLED] += 1
                 stalled = True
@@ -242,7 +225,7 @@ class ExplorationNode:
                     break
                 current, segment, stuck = proposal, segment + 1, 0
                 poses.clear()
-                resting, own = world.obj_pos.copy(), features.label(current)[1][0]
+                resting, own = world.obj_pos.copy(), vocab.label(current)[1][vocab.object_slot]
             elif proposal != current and not done:
                 request(PREMATURE, trusted)
                 negative(PREMATURE, proposal)
@@ -252,23 +235,18 @@ class ExplorationNode:
                 stuck += 1
                 if stuck >= cfg.stuck_steps:
                     break
-            task, params = features.label(current)
-            if motion is not None:  # π_lo through the attention, for ``current``
+            task, params = vocab.label(current)
+            if steps is not None:  # π_lo through the attention, for ``current``
                 if started != current:  # the action and the goal are fixed until ``current`` changes
-                    motion.start(task, params, td[keys.GOAL].numpy())
+                    steps.start(task, params, inputs)
                     started = current
-                action = motion.controls(td[keys.OBSERVATION].numpy(), td[keys.LIDAR].numpy()).astype(np.float32)
-            if numpy_loop:
-                obs, lidar, success, _ = env.advance(action)
-                td = {keys.OBSERVATION: torch.from_numpy(obs), keys.LIDAR: torch.from_numpy(lidar),
-                      keys.GOAL: td[keys.GOAL]}
+                action = steps.controls(inputs).astype(np.float32)
+                arrays, success, _ = dom.advance(env, action)
+                td = {k: torch.from_numpy(v) for k, v in arrays.items()}
             else:
                 td.set(keys.TASK, torch.tensor(task))
                 td.set(keys.TASK_PARAMS, torch.tensor(params))
-                if motion is not None:
-                    td.set(keys.ACTION, torch.from_numpy(action))
-                else:
-                    td = policy.motion_policy(policy.attention(td))
+                td = policy.motion_policy(policy.attention(td))
                 td = env.step(td)["next"]
                 success = bool(td[keys.SUCCESS])
             if success:
@@ -282,7 +260,7 @@ class ExplorationNode:
             self.stats["dropped"] += len(requests)
             requests = []  # the planners are behind: keep the negatives, skip the requests
         for reason, world in requests:
-            sub = PickPlaceProblem(world, dict(problem.goal), problem.seed)
+            sub = dom.subproblem(problem, world)
             pushed += bool(self.q_task.push(0, TaskRequest(sub, world.copy(), origin="explore", reason=reason)))
         if negatives:
             self.neg_buffer.extend(torch.stack(negatives))

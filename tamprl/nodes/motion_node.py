@@ -11,16 +11,13 @@ current π_lo and stays near it (paper 3.3).
 
 from __future__ import annotations
 
-import time
 import warnings
 
 import numpy as np
-import torch
 
 from tamprl.data import buffers as B
 from tamprl.nodes.messages import TaskRequest
 from tamprl.policies.cpu import small_net_cpu_mode
-from tamprl.tamp.expert_episode import expert_episode
 from tamprl.tamp.solver import TAMPStats
 
 MAX_REPLANS = 8  # a request that failed this often is dropped (the sampler moves on)
@@ -32,20 +29,19 @@ class MotionNode:
                  explore_buffers=None):
         """``explore_buffers``: (task, motion) buffers for requests from the exploration
         node (default: the same as the base ones)."""
-        from tamprl.domains.pickplace2d.env import PickPlace2DEnv
         from tamprl.tamp.expert import ExpertPolicy
         from tamprl.tamp.run import make_solver
 
         small_net_cpu_mode()
         self.recipe = recipe
-        self.solver = make_solver(recipe.domain, **recipe.domain_options())
-        self.domain = self.solver.domain
+        self.domain = recipe.make_domain()
+        self.solver = make_solver(self.domain)
         self.q_task, self.q_motion = q_task, q_motion
         self.task_buffer, self.motion_buffer = task_buffer, motion_buffer
         self.explore_buffers = explore_buffers or (task_buffer, motion_buffer)
         self.rng = np.random.default_rng(seed)
-        self.env = PickPlace2DEnv(recipe.objects, seed=seed)
-        self.expert = ExpertPolicy(self.solver, recipe.objects, action_noise=recipe.collect.action_noise, seed=seed,
+        self.env = self.domain.make_env(seed=seed)
+        self.expert = ExpertPolicy(self.solver, action_noise=recipe.collect.action_noise, seed=seed,
                                    run_log=None, node=name)
         self.weights, self.feedback, self.feedback_after = weights, feedback, feedback_after
         self.run_log = run_log
@@ -65,15 +61,14 @@ class MotionNode:
         if version < self.feedback_after:
             return None
         if version != self._version:
-            from tamprl.tamp.feedback import PolicyWarmStart
-            from tamprl.train import build_policy
+            from tamprl.policies.kinds import build_policy
 
             _, state = self.weights.get()
             if self._policy is None:
-                self._policy = build_policy(self.recipe)
+                self._policy = build_policy(self.recipe, self.domain)
             self._policy.load_state_dict(state)
             self._policy.eval()
-            self._warm = PolicyWarmStart(self._policy, self.recipe.objects)
+            self._warm = self.domain.policy_warm_start(self._policy)
             self._version = version
         return self._warm
 
@@ -83,35 +78,26 @@ class MotionNode:
             self.stats["idle"] += 1
             return {"idle": 1}
         req: TaskRequest = msg.request
-        world, extra = req.world, req.extra
-        done = list(req.prefix)
-        stack = []  # (world, extra) before each newly refined step, to back up on failure
-        warm = self._warm_start()
         stats = TAMPStats()
-        for action in msg.plan:
-            path = warm(world, action) if warm is not None else None
-            step, violations = self.solver.refine(world, action, self.rng, stats, reference=path, init=path)
-            if step is None:
-                self.stats["failed"] += 1
-                new = self.domain.failure_fluents(action, violations)
-                while stack and not self.domain.is_stable(world):
-                    world, extra = stack.pop()
-                    done.pop()
-                if new and req.replans < MAX_REPLANS:
-                    self.q_task.push(-(req.replans + 1), TaskRequest(req.problem, world, extra | new, done,
-                                                                     req.replans + 1, req.origin))
-                self._account(stats)
-                return {"failed": 1}
-            stack.append((world, extra))
-            done.append(step)
+        prefix: list = []  # (step, world before, extra before) of this plan's refined steps
+
+        def log(step) -> None:
             self.stats["actions"] += 1
             self.stats["warm_actions"] += int(step.warm)
             if self.run_log is not None:
-                self.run_log.log_trajectory(self.name, req.problem.seed, self.stats["refined_plans"], action,
+                self.run_log.log_trajectory(self.name, req.problem.seed, self.stats["refined_plans"], step.action,
                                             step.traj, step.iterations, step.time_s, step.warm)
-            extra = self.domain.cleared_fluents(action, extra)
-            world = self.domain.apply(world, action, step.traj)
+
+        out = self.solver.refine_actions(req.world, req.extra, msg.plan, self.rng, stats, prefix,
+                                         warm_start=self._warm_start(), on_step=log)
         self._account(stats)
+        done = list(req.prefix) + [p[0] for p in prefix]
+        if not out.ok:
+            self.stats["failed"] += 1
+            if out.new_fluents and req.replans < MAX_REPLANS:
+                self.q_task.push(-(req.replans + 1), TaskRequest(req.problem, out.world, out.extra | out.new_fluents,
+                                                                 done, req.replans + 1, req.origin))
+            return {"failed": 1}
         self.stats["refined_plans"] += 1
         return {"refined": 1, "transitions": self._execute(req.problem, done, req.origin), "origin": req.origin}
 
@@ -123,9 +109,9 @@ class MotionNode:
         """Run the refined plan in the env with the expert; push the labelled rows."""
         self.expert.follow(steps)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            roll = expert_episode(self.env, self.expert, problem)  # env.rollout's rows, 1.xx times faster
-        task_td, motion_td = B.supervision(roll)
+            warnings.simplefilter("ignore")  # backends warn on inexact QP solves; SCO checks every step itself
+            roll = self.domain.expert_episode(self.env, self.expert, problem)
+        task_td, motion_td = B.supervision(roll, self.domain.observation_keys)
         if len(task_td):
             task_buf, motion_buf = self.explore_buffers if origin == "explore" else (self.task_buffer, self.motion_buffer)
             task_buf.extend(task_td)

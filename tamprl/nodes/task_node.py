@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from tamprl.nodes.messages import MotionRequest, TaskRequest
+from tamprl.seeds import training_problem_seed
 from tamprl.task.grounded import Unsolvable
 
 
@@ -15,32 +16,27 @@ class TaskNode:
     or, with probability ``sample_prob``, anyway (so failures cannot starve the
     problem distribution); plans with FF; pushes the plan to Q_motion."""
 
-    def __init__(self, domain_name: str, n_objects: int, q_task, q_motion, seed: int, sample_prob: float = 0.1,
-                 run_log=None, name: str = "task-0", max_pending: int | None = None, goal_sizes=(),
-                 targets: str = "row"):
-        """``max_pending``: plan only while Q_motion holds fewer requests (keeps it fed, not flooded)."""
-        from tamprl.domains import get_domain
+    def __init__(self, domain, q_task, q_motion, seed: int, sample_prob: float = 0.1,
+                 run_log=None, name: str = "task-0", max_pending: int | None = None):
+        """``domain``: a :class:`~tamprl.domains.Domain` (its problem distribution and
+        symbolic task); ``max_pending``: plan only while Q_motion holds fewer requests
+        (keeps it fed, not flooded)."""
         from tamprl.task.planners import get_planner
 
-        self.domain = get_domain(domain_name)
-        options = getattr(self.domain, "planner_options", {}).get("ff", {})
-        self.planner = get_planner("ff", **options)
-        self.n_objects = n_objects
+        self.domain = domain
+        self.planner = get_planner("ff", **domain.planner_options.get("ff", {}))
         self.q_task, self.q_motion = q_task, q_motion
         self.rng = np.random.default_rng(seed)
         self.sample_prob = sample_prob
         self.run_log = run_log
         self.name = name
         self.max_pending = max_pending
-        self.goal_sizes, self.targets = tuple(goal_sizes), targets
         self.stats = {"plans": 0, "sampled": 0, "from_queue": 0, "unsolvable": 0, "dropped": 0}
 
     def _sample(self) -> TaskRequest:
-        from tamprl.domains.pickplace2d.world import sample_problem
-
-        problem = sample_problem(self.n_objects, int(self.rng.integers(0, 1_000_000)), self.goal_sizes, self.targets)
+        problem = self.domain.sample_problem(training_problem_seed(self.rng))
         self.stats["sampled"] += 1
-        return TaskRequest(problem, problem.world.copy())
+        return TaskRequest(problem, self.domain.initial_world(problem))
 
     def step(self) -> dict:
         if self.max_pending is not None and self.q_motion.size() >= self.max_pending:

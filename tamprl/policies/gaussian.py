@@ -15,9 +15,6 @@ from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from tamprl.data import keys
 from tamprl.policies.mlp import mlp, scaled
 
-IN_KEYS = [keys.OBSERVATION, keys.LIDAR, keys.GOAL]
-
-
 class _Net(nn.Module):
     def __init__(self, n_in: int, n_out: int, hidden, head: nn.Module | None = None):
         super().__init__()
@@ -29,9 +26,10 @@ class _Net(nn.Module):
         return out if self.head is None else self.head(out)
 
 
-def gaussian_actor(n_in: int, action_dim: int, hidden=(64, 64)) -> ProbabilisticActor:
+def gaussian_actor(in_keys, n_in: int, action_dim: int, hidden=(64, 64)) -> ProbabilisticActor:
+    """``in_keys``: the entries it reads (the domain's flat inputs), ``n_in`` their total size."""
     body = _Net(n_in, 2 * action_dim, hidden, NormalParamExtractor())
-    module = TensorDictModule(body, in_keys=IN_KEYS, out_keys=["loc", "scale"])
+    module = TensorDictModule(body, in_keys=list(in_keys), out_keys=["loc", "scale"])
     return ProbabilisticActor(
         module, in_keys=["loc", "scale"], out_keys=[keys.ACTION], distribution_class=TanhNormal,
         distribution_kwargs={"low": -1.0, "high": 1.0}, return_log_prob=True,
@@ -39,5 +37,5 @@ def gaussian_actor(n_in: int, action_dim: int, hidden=(64, 64)) -> Probabilistic
     )
 
 
-def value_net(n_in: int, hidden=(64, 64)) -> ValueOperator:
-    return ValueOperator(_Net(n_in, 1, hidden), in_keys=IN_KEYS)
+def value_net(in_keys, n_in: int, hidden=(64, 64)) -> ValueOperator:
+    return ValueOperator(_Net(n_in, 1, hidden), in_keys=list(in_keys))

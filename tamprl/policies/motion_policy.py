@@ -36,28 +36,31 @@ class MotionPolicy(TensorDictModuleBase):
     is kept (cheaper than gathering per-sample weights for these small nets); a single
     row runs only its own net."""
 
-    def __init__(self, obs_dim: int, lidar_dim: int, attention_dim: int, action_dim: int, n_types: int,
+    def __init__(self, in_keys, in_dims, attention_dim: int, action_dim: int, n_types: int,
                  hidden: tuple[int, ...] = (64, 64), input_scales=None, observation_entries=None):
-        """``input_scales``: per-entry scales of the observation and the LIDAR ranges
-        (see :class:`InputScale`); the attention features enter as they are.
-        ``observation_entries``: keep only these observation entries, unscaled, and no
-        LIDAR (``policy.motion_inputs: relative``): no position is left, so a target
-        moved where training never went looks like one it has seen."""
+        """``in_keys``, ``in_dims``: the entries π_lo reads besides the attention, and
+        their sizes. ``input_scales``: their per-entry scales (see :class:`InputScale`);
+        the attention features enter as they are. ``observation_entries``: read only
+        these entries of the observation, unscaled, and nothing else (the 2D domain's
+        ``motion_inputs: relative``): no position is left, so a target moved where
+        training never went looks like one it has seen."""
         super().__init__()
         self.relative = observation_entries is not None
-        self.in_keys = [keys.OBSERVATION] + ([] if self.relative else [keys.LIDAR]) + [keys.ATTENTION, keys.TASK]
+        self.own_keys = [keys.OBSERVATION] if self.relative else list(in_keys)
+        self.in_keys = [*self.own_keys, keys.ATTENTION, keys.TASK]
         self.scale = InputScale(input_scales)
         self.out_keys = [keys.ACTION]
+        width = sum(in_dims)
         if self.relative:
             self.register_buffer("observation_entries", torch.as_tensor(observation_entries, dtype=torch.long))
-            obs_dim, lidar_dim = len(observation_entries), 0
-        self.nets = nn.ModuleList(mlp(obs_dim + lidar_dim + attention_dim, action_dim, hidden) for _ in range(n_types))
+            width = len(observation_entries)
+        self.nets = nn.ModuleList(mlp(width + attention_dim, action_dim, hidden) for _ in range(n_types))
 
     def controls(self, td) -> torch.Tensor:
         if self.relative:
             own = td.get(keys.OBSERVATION)[..., self.observation_entries]
         else:
-            own = self.scale(td.get(keys.OBSERVATION), td.get(keys.LIDAR))
+            own = self.scale(*(td.get(k) for k in self.own_keys))
         x = torch.cat([own, td.get(keys.ATTENTION)], dim=-1)
         task = td.get(keys.TASK).long().clamp(0, len(self.nets) - 1)
         if task.numel() == 1:  # one env stepping (rollouts, warm starts): only its schema's net

@@ -22,11 +22,13 @@ class TaskPolicy(TensorDictModuleBase):
     """Writes ``task`` (type index), ``task_params`` (one index per slot) and
     ``task_logits`` (the type logits, then each type's slot logits)."""
 
-    def __init__(self, obs_dim: int, goal_dim: int, n_types: int, slot_sizes: tuple[int, ...],
-                 slot_used: torch.Tensor, hidden: tuple[int, ...] = (96, 96), lidar_dim: int = 0,
+    def __init__(self, in_keys, in_dims, n_types: int, slot_sizes: tuple[int, ...],
+                 slot_used: torch.Tensor, hidden: tuple[int, ...] = (96, 96),
                  goal_features=None, goal_features_dim: int = 0, input_scales=None, logit_prior=None,
                  slot_rule=None):
-        """``goal_features(observation, goal)``: optional domain features appended
+        """``in_keys``, ``in_dims``: the entries π_hi reads and their sizes (the domain's
+        ``policy_inputs``, sized from the env's specs).
+        ``goal_features(observation, goal)``: optional domain features appended
         unscaled (e.g. each object's displacement to its target). ``input_scales``:
         one per-entry scale per input key (see :class:`InputScale`).
         ``logit_prior(observation, goal)``: optional fixed bias on the trunk's output
@@ -38,13 +40,13 @@ class TaskPolicy(TensorDictModuleBase):
         self.goal_features = goal_features
         self.logit_prior = logit_prior
         self.slot_rule = slot_rule
-        self.in_keys = [keys.OBSERVATION, keys.GOAL] + ([keys.LIDAR] if lidar_dim else [])
+        self.in_keys = list(in_keys)
         self.out_keys = [keys.TASK, keys.TASK_PARAMS, keys.TASK_LOGITS]
         self.n_types = n_types
         self.slot_sizes = tuple(slot_sizes)
         self.register_buffer("slot_used", slot_used.clone().bool())  # (n_types, n_slots)
         self.scale = InputScale(input_scales)
-        self.trunk = mlp(obs_dim + goal_dim + lidar_dim + goal_features_dim, n_types * (1 + sum(slot_sizes)), hidden)
+        self.trunk = mlp(sum(in_dims) + goal_features_dim, n_types * (1 + sum(slot_sizes)), hidden)
 
     def logits(self, td) -> torch.Tensor:
         x = self.scale(*(td.get(k) for k in self.in_keys))

@@ -6,20 +6,17 @@ __all__ = ["run_inline", "run"]
 
 
 def run(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None, trainer=None) -> list[dict]:
-    """Train with the recipe's runtime (resuming ``run_dir``); returns the per-round history."""
-    from tamprl.train import Trainer
+    """Train with the recipe's runtime (resuming ``run_dir``); returns the per-round
+    history. ``trainer``: one :func:`tamprl.training.make_trainer` already built (the
+    CLI builds it first, to report a bad resume before anything starts)."""
+    from tamprl.training import make_trainer
 
-    if recipe.train.algorithm == "ppo":
-        from tamprl.baselines.ppo import PPOTrainer
-
-        trainer = trainer or PPOTrainer(recipe, run_dir, progress=progress, verbose=verbose)
-        return trainer.run(logger=logger)
     kind = recipe.runtime.kind
-    if kind == "ray":  # the training actor owns the Trainer
+    if kind == "ray" and recipe.train.algorithm != "ppo":  # the training actor owns the trainer
         from tamprl.runtime.ray_runtime import run_ray
 
         return run_ray(recipe, run_dir, progress=progress, verbose=verbose, logger=logger)
-    trainer = trainer or Trainer(recipe, run_dir, progress=progress, verbose=verbose)
-    if kind == "rounds":
+    trainer = trainer or make_trainer(recipe, run_dir, progress=progress, verbose=verbose)
+    if kind == "rounds" or recipe.train.algorithm == "ppo":
         return trainer.run(logger=logger)
     return run_inline(recipe, run_dir, progress=progress, verbose=verbose, logger=logger, trainer=trainer)

@@ -9,20 +9,27 @@ from tqdm import tqdm
 from tamprl.nodes import ExplorationNode, MotionNode, PriorityQueue, TaskNode, TrainingNode, WeightStore
 from tamprl.nodes.exploration_node import exploration_allowed
 from tamprl.runtime.totals import explore_totals, motion_totals
+from tamprl.seeds import derive
+
+
+def node_seeds(recipe, round_: int):
+    """``seed(kind, i)``: node ``i`` of a kind, in the session that starts at ``round_``
+    (a resumed run does not replay its first problems)."""
+    return lambda kind, i: derive(recipe.seed, kind, i, round_)
 
 
 def build_nodes(recipe, trainer, q_task, q_motion, weights):
     """The recipe's task, motion and training nodes around shared ports."""
-    rt, seed = recipe.runtime, recipe.seed * 100_003 + trainer.round
-    task = [TaskNode(recipe.domain, recipe.objects, q_task, q_motion, seed=seed * 101 + i, sample_prob=rt.sample_prob,
-                     run_log=trainer.run_log, name=f"task-{i}", goal_sizes=recipe.env.goal_sizes,
-                     targets=recipe.env.targets) for i in range(rt.task_nodes)]
+    rt, seed = recipe.runtime, node_seeds(recipe, trainer.round)
+    task = [TaskNode(trainer.domain, q_task, q_motion, seed=seed("task-node", i), sample_prob=rt.sample_prob,
+                     run_log=trainer.run_log, name=f"task-{i}") for i in range(rt.task_nodes)]
     bufs = trainer.buffers
-    motion = [MotionNode(recipe, q_task, q_motion, bufs["task"], bufs["motion"], seed=seed * 103 + i,
+    motion = [MotionNode(recipe, q_task, q_motion, bufs["task"], bufs["motion"], seed=seed("motion-node", i),
                          weights=weights, feedback=recipe.feedback.motion, feedback_after=recipe.feedback.motion_after,
                          run_log=trainer.run_log, name=f"motion-{i}",
                          explore_buffers=(bufs["explore_task"], bufs["explore_motion"])) for i in range(rt.motion_nodes)]
-    explore = [ExplorationNode(recipe, q_task, bufs["neg"], weights, seed=seed * 107 + i, run_log=trainer.run_log,
+    explore = [ExplorationNode(recipe, q_task, bufs["neg"], weights, seed=seed("exploration-node", i),
+                               run_log=trainer.run_log,
                                name=f"explore-{i}") for i in range(recipe.exploration.nodes if recipe.feedback.task else 0)]
     training = TrainingNode(trainer, weights, rt.train_steps_per_call, rt.publish_every, rt.train_steps_per_plan)
     return task, motion, explore, training
@@ -45,9 +52,9 @@ def node_stats(task, motion, training, q_task, q_motion, explore=()) -> dict:
 
 
 def run_inline(recipe, run_dir, progress: bool = True, verbose: bool = True, logger=None, trainer=None) -> list[dict]:
-    from tamprl.train import Trainer
+    from tamprl.training import make_trainer
 
-    trainer = trainer or Trainer(recipe, run_dir, progress=False, verbose=verbose)
+    trainer = trainer or make_trainer(recipe, run_dir, progress=False, verbose=verbose)
     trainer.progress = False  # the training node's short fits would each draw a bar
     q_task, q_motion, weights = PriorityQueue(), PriorityQueue(), WeightStore()
     task, motion, explore, training = build_nodes(recipe, trainer, q_task, q_motion, weights)

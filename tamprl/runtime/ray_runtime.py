@@ -22,6 +22,7 @@ from tqdm import tqdm
 from tamprl.nodes import ExplorationNode, MotionNode, PriorityQueue, TaskNode, WeightStore
 from tamprl.nodes.exploration_node import exploration_allowed
 from tamprl.nodes.training_node import TrainingNode
+from tamprl.runtime.inline import node_seeds
 from tamprl.runtime.totals import RestartingCounts, explore_base, explore_totals, motion_totals
 
 ROWS_PER_STEP = 2  # what a motion or exploration actor's step returns: result, {buffer: rows}
@@ -77,10 +78,9 @@ def _run_log(run_dir):
 
 class TaskActor:
     def __init__(self, recipe, q_task, q_motion, seed: int, name: str, run_dir=None):
-        self.node = TaskNode(recipe.domain, recipe.objects, RemoteQueue(q_task), RemoteQueue(q_motion), seed,
+        self.node = TaskNode(recipe.make_domain(), RemoteQueue(q_task), RemoteQueue(q_motion), seed,
                              recipe.runtime.sample_prob, run_log=_run_log(run_dir), name=name,
-                             max_pending=2 * recipe.runtime.motion_nodes, goal_sizes=recipe.env.goal_sizes,
-                             targets=recipe.env.targets)
+                             max_pending=2 * recipe.runtime.motion_nodes)
 
     def step(self) -> dict:
         out = self.node.step()
@@ -142,9 +142,9 @@ class TrainingActor:
     def __init__(self, recipe, run_dir):
         import uuid
 
-        from tamprl.train import Trainer
+        from tamprl.training import make_trainer
 
-        self.trainer = Trainer(recipe, run_dir, progress=False, verbose=False)
+        self.trainer = make_trainer(recipe, run_dir, progress=False, verbose=False)
         # A new id each time the actor (re)starts: the driver resends rows when it changes.
         self.incarnation = uuid.uuid4().hex
         rt = recipe.runtime
@@ -245,7 +245,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     """The training actor builds the only Trainer (with the buffers and checkpoint)."""
     import ray
 
-    from tamprl.train import polished
+    from tamprl.training.imitation import polished
 
     rt = recipe.runtime
     _start_ray(rt.ray_address, rt.task_nodes, rt.motion_nodes,
@@ -257,15 +257,15 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     # The training actor shares a core with the driver's routing (which mostly waits).
     learner = ray.remote(num_cpus=0, **restart)(TrainingActor).remote(recipe, run_dir)
     state = ray.get(learner.state.remote())
-    seed = recipe.seed * 100_003 + state["round"]
+    seed = node_seeds(recipe, state["round"])
     task_cls = ray.remote(num_cpus=TASK_CPUS, **restart)(TaskActor)
     motion_cls = ray.remote(num_cpus=MOTION_CPUS, **restart)(MotionActor)
-    tasks = [task_cls.remote(recipe, q_task, q_motion, seed * 101 + i, f"task-{i}", run_dir)
+    tasks = [task_cls.remote(recipe, q_task, q_motion, seed("task-node", i), f"task-{i}", run_dir)
              for i in range(rt.task_nodes)]
-    motions = [motion_cls.remote(recipe, q_task, q_motion, seed * 103 + i, f"motion-{i}", run_dir)
+    motions = [motion_cls.remote(recipe, q_task, q_motion, seed("motion-node", i), f"motion-{i}", run_dir)
                for i in range(rt.motion_nodes)]
     explore_cls = ray.remote(num_cpus=EXPLORE_CPUS, **restart)(ExplorationActor)
-    explorers = [explore_cls.remote(recipe, q_task, seed * 107 + i, f"explore-{i}", run_dir)
+    explorers = [explore_cls.remote(recipe, q_task, seed("exploration-node", i), f"explore-{i}", run_dir)
                  for i in range(recipe.exploration.nodes if recipe.feedback.task else 0)]
     node_stats = [dict(actions=0, warm_actions=0, sco_iterations=0, refine_s=0.0) for _ in motions]
     history = state["history"]
@@ -486,7 +486,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
 
 def _log_row(row: dict, logger, recipe, verbose: bool) -> None:
     """The driver's part of a round's logging (the training actor wrote the event log)."""
-    from tamprl.train import log_round, round_line
+    from tamprl.training.reporting import log_round, round_line
 
     log_round(row, logger=logger)
     if verbose:

@@ -19,14 +19,8 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from tamprl.data import keys
-from tamprl.domains.pickplace2d import features
-from tamprl.domains.pickplace2d.env import ACTION_SCALE, decode_goal, decode_world
-from tamprl.domains.pickplace2d.execute import ActionProgram
-from tamprl.domains.pickplace2d.world import PickPlaceProblem
+from tamprl.seeds import derive
 from tamprl.tamp.solver import TAMPSolver
-
-# Replan when the robot is this far from the reference pose it should have reached.
-DEVIATION_LIMIT = 0.5
 
 
 @dataclass
@@ -35,7 +29,7 @@ class _EnvState:
 
     steps: list = field(default_factory=list)
     index: int = -1
-    program: ActionProgram | None = None
+    program: object = None  # the domain's tracker for the current step
     ok: bool = False
     plan_id: int = -1
     replans: int = 0
@@ -44,7 +38,7 @@ class _EnvState:
 class ExpertPolicy(TensorDictModuleBase):
     """Plans with a :class:`TAMPSolver` and tracks the refined trajectories."""
 
-    def __init__(self, solver: TAMPSolver, n_objects: int, max_replans_per_episode: int = 3,
+    def __init__(self, solver: TAMPSolver, max_replans_per_episode: int = 3,
                  action_noise: float = 0.0, seed: int = 0, run_log=None, node: str = "expert"):
         """``run_log``: a :class:`~tamprl.data.run_log.RunLog` that gets every plan and
         refined trajectory (for ``tamprl export-mcap``)."""
@@ -58,7 +52,9 @@ class ExpertPolicy(TensorDictModuleBase):
         self.action_noise = action_noise
         self._rng = np.random.default_rng(seed)
         self.solver = solver
-        self.n_objects = n_objects
+        self.domain = solver.domain
+        self.action_dim = int(self.domain.action_spec().shape[-1])
+        self.vocabulary = self.domain.vocabulary
         self.max_replans = max_replans_per_episode
         self.in_keys = [keys.OBSERVATION, keys.GOAL, "step_count", keys.PROBLEM_SEED]
         self.out_keys = [keys.ACTION, keys.TASK, keys.TASK_PARAMS, keys.ATTENTION, keys.EXPERT_OK, keys.PLAN_ID,
@@ -74,12 +70,11 @@ class ExpertPolicy(TensorDictModuleBase):
         self._presets[env_index] = list(steps)
 
     def _plan(self, state: _EnvState, obs: np.ndarray, goal: np.ndarray, seed: int, step: int) -> None:
-        world = decode_world(obs, self.n_objects, goal)
-        problem = PickPlaceProblem(world, decode_goal(goal, self.n_objects), seed)
+        problem = self.domain.problem_from_observation(obs, goal, seed)
         t0 = time.perf_counter()
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            sol = self.solver.solve(problem, seed=(max(seed, 0) * 7919 + step) % (2**31))
+            warnings.simplefilter("ignore")  # backends warn on inexact QP solves; SCO checks every step itself
+            sol = self.solver.solve(problem, seed=derive(max(seed, 0), "expert-plan", step))
         self.plans += 1
         if self.run_log is not None:
             self.run_log.log_plan(self.node, seed, sol.actions, sol.solved, time.perf_counter() - t0)
@@ -103,25 +98,18 @@ class ExpertPolicy(TensorDictModuleBase):
                 self._next_plan_id += 1
             else:
                 self._plan(state, obs, goal, seed, step)
-        pose = np.array([obs[0], obs[1], np.arctan2(obs[3], obs[2])])
-        obj_pos = obs[5 : 5 + 2 * self.n_objects].reshape(self.n_objects, 2)
         for _ in range(2):  # follow the current plan; if it has nothing left, plan once more
             if not state.ok:
                 return None, state
             cmd = None
-            off_track = state.program is not None and state.program.target is not None and (
-                np.hypot(*(state.program.target[:2] - pose[:2])) > DEVIATION_LIMIT
-            )
-            if not off_track:
+            if not (state.program is not None and state.program.off_track(obs)):
                 while cmd is None:
                     if state.program is None or state.program.done:
                         state.index += 1
                         if state.index >= len(state.steps):
                             break
-                        s = state.steps[state.index]
-                        # the targets of this problem's layout, read off the goal vector
-                        state.program = ActionProgram(s.action, s.traj, decode_world(obs, self.n_objects, goal).targets)
-                    cmd = state.program.command(pose, obj_pos)
+                        state.program = self.domain.tracker(state.steps[state.index], obs, goal)
+                    cmd = state.program.command(obs)
             if cmd is not None:
                 return cmd, state
             # the plan is finished or left behind but the episode goes on: plan again
@@ -132,6 +120,17 @@ class ExpertPolicy(TensorDictModuleBase):
             self._plan(state, obs, goal, seed, step)
         return None, state
 
+    def perturb(self, action: np.ndarray) -> np.ndarray:
+        """The executed controls: ``action`` (B, A) with DART noise on the domain's
+        ``perturbed_controls`` (drawn for every row, planned or not)."""
+        if self.action_noise <= 0:
+            return action
+        out = action.copy()
+        part = self.domain.perturbed_controls
+        width = len(range(action.shape[-1])[part])
+        out[:, part] = np.clip(out[:, part] + self._rng.normal(0.0, self.action_noise, (len(out), width)), -1.0, 1.0)
+        return out
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         # the batch flattened, key by key (a TensorDict reshape costs more than the rest of a step)
         obs = tensordict.get(keys.OBSERVATION)
@@ -139,10 +138,10 @@ class ExpertPolicy(TensorDictModuleBase):
         goal = tensordict.get(keys.GOAL).reshape(len(obs), -1).cpu().numpy()
         steps = tensordict.get("step_count").reshape(-1).cpu().numpy()
         seeds = tensordict.get(keys.PROBLEM_SEED).reshape(-1).cpu().numpy()
-        B = len(obs)
-        action = np.zeros((B, 4), np.float32)
+        B, A = len(obs), self.action_dim
+        action = np.zeros((B, A), np.float32)
         task = np.zeros(B, np.int64)
-        params = np.full((B, len(features.PARAM_SLOTS)), features.IGNORE, np.int64)
+        params = np.full((B, len(self.vocabulary.slots)), self.vocabulary.IGNORE, np.int64)
         ok = np.zeros(B, bool)
         plan_id = np.full(B, -1, np.int64)
         for b in range(B):
@@ -151,19 +150,16 @@ class ExpertPolicy(TensorDictModuleBase):
             if cmd is None:
                 continue
             ok[b] = True
-            action[b] = np.clip(cmd / ACTION_SCALE, -1.0, 1.0)
-            t, p = features.label(state.program.action)
+            action[b] = cmd
+            t, p = self.vocabulary.label(state.program.action)
             task[b], params[b] = t, p
         task_t = torch.from_numpy(task)
         params_t = torch.from_numpy(params)
-        att = features.attention(torch.from_numpy(obs), task_t, params_t, self.n_objects, torch.from_numpy(goal))
+        att = self.domain.expert_attention(torch.from_numpy(obs), task_t, params_t, torch.from_numpy(goal))
         shape = tensordict.batch_size
-        executed = action
-        if self.action_noise > 0:
-            executed = action.copy()
-            executed[:, :3] = np.clip(executed[:, :3] + self._rng.normal(0.0, self.action_noise, (B, 3)), -1.0, 1.0)
-        tensordict.set(keys.EXPERT_ACTION, torch.from_numpy(action).reshape(*shape, 4))
-        tensordict.set(keys.ACTION, torch.from_numpy(executed).reshape(*shape, 4))
+        executed = self.perturb(action)
+        tensordict.set(keys.EXPERT_ACTION, torch.from_numpy(action).reshape(*shape, A))
+        tensordict.set(keys.ACTION, torch.from_numpy(executed).reshape(*shape, A))
         tensordict.set(keys.TASK, task_t.reshape(shape))
         tensordict.set(keys.TASK_PARAMS, params_t.reshape(*shape, -1))
         tensordict.set(keys.ATTENTION, att.reshape(*shape, -1))

@@ -37,31 +37,27 @@ class PlanRun:
         }
 
 
-def make_solver(domain_name: str, planner: str = "ff", qp_solver: str | None = None, **domain_options) -> TAMPSolver:
-    """``domain_options``: the domain's own settings (``clearance``: ``Recipe.domain_options``)."""
-    from tamprl.domains import get_domain
+def make_solver(domain, planner: str = "ff", qp_solver: str | None = None, warm_start=None) -> TAMPSolver:
+    """The TAMP solver for a domain (a :class:`~tamprl.domains.Domain`), with the
+    domain's options for the task planner."""
     from tamprl.task.planners import get_planner
 
     sco = SCOConfig() if qp_solver is None else SCOConfig(qp_solver=qp_solver)
-    domain = get_domain(domain_name, **domain_options)
-    options = getattr(domain, "planner_options", {}).get(planner, {})
-    return TAMPSolver(domain, get_planner(planner, **options), TAMPConfig(sco=sco))
+    options = domain.planner_options.get(planner, {})
+    return TAMPSolver(domain, get_planner(planner, **options), TAMPConfig(sco=sco), warm_start=warm_start)
 
 
-def plan_and_execute(solver: TAMPSolver, n_objects: int, seed: int, sim=None) -> PlanRun:
-    """Sample (seeded), solve, execute in MuJoCo; the goal is judged from the simulator."""
-    from tamprl.domains.pickplace2d.world import sample_problem
-
+def plan_and_execute(solver: TAMPSolver, seed: int) -> PlanRun:
+    """Sample the domain's problem ``seed``, solve it (seeded), execute it in the
+    simulator; the goal is judged from the simulator."""
     start = time.perf_counter()
-    return solve_and_execute(solver, sample_problem(n_objects, seed), seed, sim, start)
+    return solve_and_execute(solver, solver.domain.sample_problem(seed), seed, start)
 
 
-def solve_and_execute(solver: TAMPSolver, problem, seed: int, sim=None, start: float | None = None) -> PlanRun:
-    """Solve a given 2D problem (seeded) and execute the plan in MuJoCo (a failure
-    analysis's replan from where an episode ended)."""
-    from tamprl.domains.pickplace2d.execute import execute_plan
-
+def solve_and_execute(solver: TAMPSolver, problem, seed: int, start: float | None = None) -> PlanRun:
+    """Solve a given problem (seeded) and execute the plan (a failure analysis's
+    replan from where an episode ended)."""
     start = time.perf_counter() if start is None else start
     solution = solver.solve(problem, seed=seed)
-    execution = execute_plan(problem, solution.steps, sim) if solution.solved else None
+    execution = solver.domain.execute_plan(problem, solution.steps) if solution.solved else None
     return PlanRun(problem, solution, execution, time.perf_counter() - start)

@@ -16,7 +16,6 @@ import numpy as np
 
 from tamprl.core.predicate import Violation
 from tamprl.motion.config import SCOConfig
-from tamprl.motion.resample import resample
 from tamprl.motion.sco import SCOSolver
 from tamprl.task.fast_downward import FastDownwardPlanner
 from tamprl.task.grounded import Unsolvable
@@ -59,6 +58,18 @@ class TAMPSolution:
 
 
 @dataclass
+class Refinement:
+    """Where refining a plan's actions in order left off (:meth:`TAMPSolver.refine_actions`)."""
+
+    ok: bool
+    world: object  # after the last refined action; on failure, backed up to a stable state
+    extra: frozenset[str]  # the expansion fluents there
+    failed_action: str = ""
+    new_fluents: frozenset[str] = frozenset()  # what the failure taught (empty: nothing to replan with)
+    timed_out: bool = False
+
+
+@dataclass
 class TAMPConfig:
     attempts: int = 4  # SCO initializations per action (first is deterministic)
     max_replans: int = 8
@@ -72,22 +83,12 @@ class TAMPSolver:
 
     def __init__(self, domain, planner, config: TAMPConfig | None = None, warm_start=None):
         """``warm_start(world, action)``: a path to start SCO from and to stay near (motion
-        feedback, :mod:`tamprl.tamp.feedback`), or None for the cold initialization."""
+        feedback: the domain's ``policy_warm_start``), or None for the cold initialization."""
         self.domain = domain
         self.planner = planner
         self.config = config or TAMPConfig()
         self.sco = SCOSolver(self.config.sco)
         self.warm_start = warm_start
-        self.path_weights = getattr(domain, "path_weights", None)
-
-    def _warm_init(self, world, action: str, path: np.ndarray, T: int) -> np.ndarray:
-        """A rollout as SCO's (T, d) initialization: the domain's ``warm_init`` when it has
-        one (ending on the action's goal), else the path resampled by arc length."""
-        if hasattr(self.domain, "warm_init"):
-            return self.domain.warm_init(world, action, path, T)
-        out = resample(path, T, self.path_weights)
-        out[0] = world.robot
-        return out
 
     def refine(self, world, action: str, rng: np.random.Generator, stats: TAMPStats, reference=None, init=None):
         """Refine one action from ``world``; returns (RefinedAction | None, violations)."""
@@ -97,11 +98,12 @@ class TAMPSolver:
         for attempt in range(self.config.attempts):
             problem = self.domain.motion_problem(world, action, rng, attempt)
             if attempt == 0 and init is not None:
-                problem.init = self._warm_init(world, action, init, len(problem.init))
+                problem.init = self.domain.warm_init(world, action, init, len(problem.init))
             if reference is not None:
                 # The deviation cost compares against the same bent rollout SCO starts from.
                 same = reference is init and attempt == 0
-                problem.reference = problem.init.copy() if same else self._warm_init(world, action, reference, len(problem.init))
+                problem.reference = (problem.init.copy() if same
+                                     else self.domain.warm_init(world, action, reference, len(problem.init)))
             result = self.sco.solve(problem)
             stats.refinements += 1
             iterations += result.iterations
@@ -117,6 +119,35 @@ class TAMPSolver:
         stats.failures.append(f"{action}: {top}")
         return None, violations
 
+    def refine_actions(self, world, extra: frozenset[str], actions, rng: np.random.Generator, stats: TAMPStats,
+                       prefix: list, warm_start=None, deadline: float | None = None, on_step=None) -> Refinement:
+        """Plan-refine-expand's inner loop, shared by :meth:`solve` and the motion node:
+        refine ``actions`` in order from ``world``, appending ``(step, world before,
+        extra before)`` to ``prefix``. A failed action's violations become fluents, and
+        ``prefix`` is cut back to the last stable state (the replan's start)."""
+        for action in actions:
+            if deadline is not None and time.perf_counter() > deadline:
+                return Refinement(False, world, extra, action, timed_out=True)
+            warm = warm_start(world, action) if warm_start is not None else None
+            step, violations = self.refine(world, action, rng, stats, reference=warm, init=warm)
+            if step is None:
+                new = self.domain.failure_fluents(action, violations)
+                while prefix and not self.domain.is_stable(world):
+                    _, world, extra = prefix.pop()
+                return Refinement(False, world, extra, action, new)
+            prefix.append((step, world, extra))
+            if on_step is not None:
+                on_step(step)
+            extra = self.domain.cleared_fluents(action, extra)
+            world = self.domain.apply(world, action, step.traj)
+        return Refinement(True, world, extra)
+
+    def task_plan(self, world, extra: frozenset[str], goal):
+        """The task planner's plan (or :class:`Unsolvable`) for ``goal`` from ``world``."""
+        if isinstance(self.planner, FastDownwardPlanner):
+            return self.planner.plan(*self.domain.task_pddl(world, extra, goal))
+        return self.planner.plan(self.domain.ground_task(world, extra, goal))
+
     def solve(self, problem, seed: int = 0) -> TAMPSolution:
         cfg = self.config
         rng = np.random.default_rng(seed)
@@ -130,47 +161,25 @@ class TAMPSolver:
         for replan in range(cfg.max_replans + 1):
             stats.task_replans = replan
             t0 = time.perf_counter()
-            if isinstance(self.planner, FastDownwardPlanner):
-                plan = self.planner.plan(*self.domain.task_pddl(world, extra, goal))
-            else:
-                plan = self.planner.plan(self.domain.ground_task(world, extra, goal))
+            plan = self.task_plan(world, extra, goal)
             stats.task_plan_s += time.perf_counter() - t0
             if isinstance(plan, Unsolvable):
                 return TAMPSolution(False, [p[0] for p in prefix], stats, f"task planner: {plan.reason}", world,
                                     "task planner")
-            failed = False
-            for action in plan.actions:
-                if time.perf_counter() - start > cfg.time_budget_s:
-                    return TAMPSolution(
-                        False, [p[0] for p in prefix], stats, f"time budget {cfg.time_budget_s:g}s spent", world,
-                        "time budget",
-                    )
-                warm = self.warm_start(world, action) if self.warm_start is not None else None
-                step, violations = self.refine(world, action, rng, stats, reference=warm, init=warm)
-                if step is None:
-                    new = self.domain.failure_fluents(action, violations)
-                    # Back up to the last state with an empty gripper, the replan's start.
-                    while prefix and not self.domain.is_stable(world):
-                        _, world, extra = prefix.pop()
-                    key = (extra | new, tuple(a for a in plan.actions))
-                    if not new or key in seen:
-                        return TAMPSolution(
-                            False,
-                            [p[0] for p in prefix],
-                            stats,
-                            f"could not refine {action}: {stats.failures[-1]}",
-                            world,
-                            "refinement",
-                        )
-                    seen.add(key)
-                    extra = extra | new
-                    failed = True
-                    break
-                prefix.append((step, world, extra))
-                extra = self.domain.cleared_fluents(action, extra)
-                world = self.domain.apply(world, action, step.traj)
-            if not failed:
+            out = self.refine_actions(world, extra, plan.actions, rng, stats, prefix, self.warm_start,
+                                      deadline=start + cfg.time_budget_s)
+            world, extra = out.world, out.extra
+            if out.timed_out:
+                return TAMPSolution(False, [p[0] for p in prefix], stats, f"time budget {cfg.time_budget_s:g}s spent",
+                                    world, "time budget")
+            if out.ok:
                 return TAMPSolution(True, [p[0] for p in prefix], stats, "", world)
+            key = (extra | out.new_fluents, tuple(plan.actions))
+            if not out.new_fluents or key in seen:
+                return TAMPSolution(False, [p[0] for p in prefix], stats,
+                                    f"could not refine {out.failed_action}: {stats.failures[-1]}", world, "refinement")
+            seen.add(key)
+            extra = extra | out.new_fluents
         return TAMPSolution(
             False, [p[0] for p in prefix], stats, f"replan budget {cfg.max_replans} spent", world, "replan budget"
         )

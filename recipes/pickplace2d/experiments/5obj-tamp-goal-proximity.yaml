@@ -3,5 +3,5 @@
 # recipe with that key alone. Of the tamp arm's 41 failures on 400 held-out episodes,
 # 13 were π_hi dithering between actions, all after a push (README, the ablation).
 extends: ../5obj.yaml
-policy:
+domain:
   goal_proximity: true

@@ -5,5 +5,5 @@
 # states a push leaves (positions unlike any the teacher showed), where the tamp arm's
 # dithering failures came from.
 extends: 5obj-tamp-goal-proximity.yaml
-policy:
+domain:
   task_inputs: relative

@@ -1,9 +1,11 @@
-"""The 2D pick-place TAMP domain: what the generic plan-refine-expand loop asks of it.
+"""The 2D pick-place domain behind the Domain protocol (:mod:`tamprl.domains.base`).
 
-It turns abstract actions into trajectory optimization problems (with seeded
-initializations), advances the world along refined trajectories, explains refinement
-failures as new fluents, and builds grounded task-planning problems straight from the
-world state (the PDDL domain is parsed once per object count).
+Planning side: it turns abstract actions into trajectory optimization problems (with
+seeded initializations), advances the world along refined trajectories, explains
+refinement failures as new fluents, and builds grounded task-planning problems
+straight from the world state (the PDDL domain is parsed once per object count).
+Learning side: the MuJoCo env, the observation encoding, the abstract-action labels
+and the hard-coded attention (``features``), and the NumPy speed-ups of the hot loops.
 """
 
 from __future__ import annotations
@@ -13,8 +15,11 @@ from functools import lru_cache
 import numpy as np
 
 from tamprl.core.predicate import Violation
+from tamprl.data import keys
+from tamprl.domains.base import ActionVocabulary, Domain, PolicyInputs
 from tamprl.domains.pickplace2d import geometry as geo
-from tamprl.domains.pickplace2d.predicates import OBSTRUCTION_PREDICATES, STANDOFF
+from tamprl.domains.pickplace2d.config import PickPlace2DConfig
+from tamprl.domains.pickplace2d.predicates import OBSTRUCTION_PREDICATES, SAFETY, STANDOFF
 from tamprl.domains.pickplace2d.schemas import SCHEMAS, make_schemas
 from tamprl.domains.pickplace2d.symbolic import domain_pddl, problem_pddl, target_names
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, heading
@@ -28,6 +33,8 @@ from tamprl.task.pddl_parser import parse_domain
 
 # Largest change of x, y (distance units) and heading (rad) between two planner timesteps.
 MAX_PLAN_STEP = np.array([1.0, 1.0, 0.6])
+# Smoothness weight of x, y and heading in SCO's cost.
+SMOOTH_WEIGHTS = np.array([1.0, 1.0, 0.5])
 
 
 def parse_action(action: str) -> tuple[str, tuple[str, ...]]:
@@ -63,20 +70,22 @@ def _bend(path: np.ndarray, end: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return path + frac[:, None] * (end - path[-1])[None, :]
 
 
-class PickPlace2DDomain:
+class PickPlace2DDomain(Domain):
     name = "pickplace2d"
-    schemas = SCHEMAS
+    config_class = PickPlace2DConfig
     # FF's cover tie-break gives one grasp, transfer and place per object here (with
     # the published one FF detours through spare targets: bad demonstrations).
     planner_options = {"ff": {"achievers": "cover"}}
+    plan_defaults = {"objects": 5}
+    observation_keys = (keys.OBSERVATION, keys.LIDAR, keys.GOAL)
+    perturbed_controls = slice(0, 3)  # DART noise on the velocities, not the gripper
     # Path length when a rollout is resampled to a horizon: |dx| + |dy| + 0.3 |dtheta|.
     path_weights = np.array([1.0, 1.0, 0.3])
 
-    def __init__(self, clearance: float | None = None):
-        """``clearance``: how far beyond touching plans keep off obstacles (recipe key
-        ``planner.clearance``; None: ``predicates.SAFETY``)."""
-        if clearance is not None:
-            self.schemas = make_schemas(clearance)
+    def __init__(self, config: PickPlace2DConfig | None = None):
+        super().__init__(config)
+        # how far beyond touching plans keep off obstacles (domain.clearance)
+        self.schemas = SCHEMAS if self.config.clearance == SAFETY else make_schemas(self.config.clearance)
 
     # -- task planning --
     def ground_task(self, world: World, extra: frozenset[str], goal: tuple[str, ...]) -> GroundTask:
@@ -142,6 +151,7 @@ class PickPlace2DDomain:
             fixed=fixed,
             max_step=MAX_PLAN_STEP,
             name=action,
+            smooth_weights=SMOOTH_WEIGHTS,
         )
 
     def warm_init(self, world: World, action: str, rollout: np.ndarray, T: int) -> np.ndarray:
@@ -261,3 +271,125 @@ class PickPlace2DDomain:
 
     def initial_world(self, problem: PickPlaceProblem) -> World:
         return problem.x0.copy()
+
+    # -- problems and the simulator --
+    def sample_problem(self, seed: int, evaluation: bool = False) -> PickPlaceProblem:
+        from tamprl.domains.pickplace2d.world import sample_problem
+
+        cfg = self.config.for_evaluation() if evaluation else self.config
+        return sample_problem(cfg.objects, seed, tuple(cfg.goal_sizes), cfg.targets)
+
+    def subproblem(self, problem: PickPlaceProblem, world: World) -> PickPlaceProblem:
+        return PickPlaceProblem(world, dict(problem.goal), problem.seed)
+
+    def make_env(self, seed: int = 0, pixels: bool = False, pixel_size: int = 80, evaluation: bool = False):
+        from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+
+        cfg = self.config.for_evaluation() if evaluation else self.config
+        return PickPlace2DEnv(cfg.objects, seed=seed, pixels=pixels, pixel_size=pixel_size, reward=cfg.reward,
+                              goal_sizes=tuple(cfg.goal_sizes), targets=cfg.targets)
+
+    def world_from_env(self, env) -> World:
+        return World.from_sim(env.sim, env.problem.world.targets)
+
+    def problem_from_observation(self, observation: np.ndarray, goal: np.ndarray, seed: int) -> PickPlaceProblem:
+        from tamprl.domains.pickplace2d.env import decode_goal, decode_world
+
+        n = self.config.objects
+        return PickPlaceProblem(decode_world(observation, n, goal), decode_goal(goal, n), seed)
+
+    def robot_point(self, observation: np.ndarray) -> np.ndarray:
+        return np.asarray(observation[:2])
+
+    def travel(self, configurations: np.ndarray) -> float:
+        from tamprl.domains.pickplace2d.world import travel
+
+        return travel(configurations)
+
+    def advance(self, env, action: np.ndarray) -> tuple[dict, bool, bool]:
+        """``env.advance``: the step without TensorDicts (see the env)."""
+        obs, lidar, success, done = env.advance(action)
+        return {keys.OBSERVATION: obs, keys.LIDAR: lidar, keys.GOAL: env._goal_vec}, success, done
+
+    # -- executing refined plans --
+    def tracker(self, step, observation: np.ndarray, goal: np.ndarray):
+        from tamprl.domains.pickplace2d.tracking import StepTracker
+
+        return StepTracker(step, observation, goal, self.config.objects)
+
+    def execute_plan(self, problem: PickPlaceProblem, steps):
+        from tamprl.domains.pickplace2d.execute import execute_plan
+
+        return execute_plan(problem, steps)
+
+    def plot_run(self, run, path: str, title: str = "") -> None:
+        from tamprl.domains.pickplace2d.plot import plot_solution
+
+        final = run.execution.final_obj_pos if run.execution is not None else None
+        plot_solution(run.problem, run.solution.steps, path, final, title=title)
+
+    def expert_episode(self, env, expert, problem: PickPlaceProblem):
+        if env._renderer is not None:  # the NumPy loop records no frames
+            return super().expert_episode(env, expert, problem)
+        from tamprl.domains.pickplace2d.expert_episode import expert_episode
+
+        return expert_episode(env, expert, problem)
+
+    # -- learning side --
+    @property
+    def vocabulary(self) -> ActionVocabulary:
+        from tamprl.domains.pickplace2d import features
+
+        return ActionVocabulary(features.SCHEMA_NAMES, features.PARAM_SLOTS, (self.config.objects, geo.N_TARGETS),
+                                features.SLOT_USED, features.label, features.action_name, object_slot=0)
+
+    def policy_inputs(self) -> PolicyInputs:
+        from tamprl.domains.pickplace2d import features
+
+        cfg, n = self.config, self.config.objects
+        sc = features.input_scales(n) if cfg.input_scale == "per-entry" else None
+        extra = features.TaskFeatures(n, cfg.held_proximity, cfg.goal_proximity, relative=cfg.task_inputs == "relative")
+        k = cfg.obstacles
+        relative_motion = cfg.motion_inputs == "relative"
+        return PolicyInputs(
+            task_keys=(keys.OBSERVATION, keys.GOAL),
+            motion_keys=() if relative_motion else (keys.OBSERVATION, keys.LIDAR),
+            flat_keys=(keys.OBSERVATION, keys.LIDAR, keys.GOAL),
+            attention=lambda o, t, p, g: features.attention(o, t, p, n, g, obstacles=k),
+            attention_dim=features.attention_dim(k),
+            task_features=extra,
+            task_features_dim=extra.dim,
+            task_scales=(features.relative_task_scales(n, sc is not None) if extra.relative
+                         else sc and [sc["observation"], sc["goal"]]),
+            motion_scales=sc and [sc["observation"], sc["lidar"]],
+            flat_scales=sc and [sc["observation"], sc["lidar"], sc["goal"]],
+            logit_prior=(lambda o, g: features.target_prior(o, g, n)) if cfg.target_prior else None,
+            slot_rule=(lambda o, g, t, p: features.held_target_rule(o, g, t, p, n)) if cfg.target_prior else None,
+            motion_entries=features.RELATIVE_ENTRIES if relative_motion else None,
+            # the datasets hold the attention without obstacle slots: with them, recompute it from the rows
+            recompute_attention=k > 0,
+        )
+
+    def expert_attention(self, observation, task, params, goal):
+        from tamprl.domains.pickplace2d import features
+
+        return features.attention(observation, task, params, self.config.objects, goal)
+
+    def policy_warm_start(self, policy):
+        from tamprl.domains.pickplace2d.warm_start import PolicyWarmStart
+
+        return PolicyWarmStart(policy, self.config.objects)
+
+    def fast_policy(self, policy):
+        from tamprl.policies import HierarchicalPolicy
+
+        if not isinstance(policy, HierarchicalPolicy):
+            return policy
+        from tamprl.domains.pickplace2d.policy_numpy import NumpyHierarchicalPolicy
+
+        return NumpyHierarchicalPolicy(policy, self.config.objects)
+
+    def fast_steps(self, policy):
+        from tamprl.domains.pickplace2d.fast_steps import NumpySteps
+
+        return NumpySteps(policy, self.config.objects)

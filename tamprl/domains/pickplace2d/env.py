@@ -169,7 +169,7 @@ class PickPlace2DEnv(EnvBase):
         self._goal_obj = np.array([int(o[3:]) for o in problem.goal], dtype=np.int64)
         self._goal_xy = np.array([w.targets[targs.index(t)] for t in problem.goal.values()]).reshape(-1, 2)
         self._steps = 0
-        self._dist = self._goal_distance()
+        self._dist = self.goal_distance()
         self._reach = self._reach_distance()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -211,7 +211,7 @@ class PickPlace2DEnv(EnvBase):
         obj = self.sim.object_positions() if obj_pos is None else obj_pos
         return np.sqrt(((obj[self._goal_obj] - self._goal_xy) ** 2).sum(-1))
 
-    def _goal_distance(self) -> float:
+    def goal_distance(self) -> float:
         return float(self._goal_distances().sum())
 
     def _reach_distance(self, obj_pos: np.ndarray | None = None, dists: np.ndarray | None = None) -> float | None:

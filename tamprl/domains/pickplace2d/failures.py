@@ -10,16 +10,14 @@ carried toward a target its goal does not name (π_hi's target slot).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from tamprl.data import keys
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.execute import TRANSFER_DONE_TOL
 from tamprl.domains.pickplace2d.features import SCHEMA_INDEX, SCHEMA_NAMES
 from tamprl.domains.pickplace2d.symbolic import target_names
 from tamprl.domains.pickplace2d.world import travel
+from tamprl.evaluation import EpisodeTrace
 
 DITHER_WINDOW = 60  # steps at the end of the episode that are checked for flipping
 DITHER_SWITCHES = 10  # changes of (schema, parameters) in that window that count as dithering
@@ -44,27 +42,6 @@ _UNSOLVED = {"task planner": REPLAN_OUTCOMES[2], "refinement": REPLAN_OUTCOMES[3
 # A stuck transfer is one policy's fault or the other's: the object is at its target
 # (the postcondition holds) and π_hi never switches to place, or π_lo stopped short.
 TRANSFER_DETAILS = ("at the target, no switch to place", "stopped short of the target")
-
-
-@dataclass
-class EpisodeTrace:
-    """What a failure analysis reads of one episode: π_hi's choice at each step and
-    the observations around them. ``evaluate`` records it in its NumPy loop, so the
-    analysis needs no rollout TensorDict (``env.rollout`` costs 1.5x the time a step)."""
-
-    task: np.ndarray  # (T,) schema index chosen at each step
-    params: np.ndarray  # (T, k) its parameters
-    obs: np.ndarray  # (T + 1, obs_dim): the reset observation, then each step's next one
-
-    def __len__(self) -> int:
-        return len(self.task)
-
-    @classmethod
-    def from_rollout(cls, roll) -> EpisodeTrace:
-        """From a rollout TensorDict of the hierarchical policy (torch, or pixels)."""
-        task = roll[keys.TASK].reshape(-1).numpy()
-        obs = np.concatenate([roll[keys.OBSERVATION][:1].numpy(), roll["next", keys.OBSERVATION].numpy()])
-        return cls(task, roll[keys.TASK_PARAMS].reshape(len(task), -1).numpy(), obs)
 
 
 def classify(trace: EpisodeTrace, problem, n_objects: int) -> dict:

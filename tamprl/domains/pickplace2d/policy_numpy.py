@@ -33,9 +33,11 @@ class NumpyHierarchicalPolicy(TensorDictModuleBase):
         self.motion = NumpyMotionStep(policy, n_objects)
         self._started = None  # (task, params, goal bytes) the motion step was started for
 
-    def act(self, obs: np.ndarray, lidar: np.ndarray, goal: np.ndarray):
-        """(action float32, task, params, logits) for one state: what ``forward`` writes,
-        for loops that step the env in NumPy (``evaluate``'s, with ``env.advance``)."""
+    def act(self, inputs: dict):
+        """(action float32, task, params, logits) for one state (``inputs``: the env's
+        entries as arrays): what ``forward`` writes, for loops that step the env in
+        NumPy (``evaluate``'s, with the domain's ``advance``)."""
+        obs, lidar, goal = inputs[keys.OBSERVATION], inputs[keys.LIDAR], inputs[keys.GOAL]
         logits = self.task.logits(obs, goal)
         task, params = self.task.choose(obs, goal, logits)
         started = (task, tuple(params), goal.tobytes())
@@ -48,8 +50,7 @@ class NumpyHierarchicalPolicy(TensorDictModuleBase):
     def forward(self, td):
         if td.batch_dims:
             return self.policy(td)
-        action, task, params, logits = self.act(td.get(keys.OBSERVATION).numpy(), td.get(keys.LIDAR).numpy(),
-                                                td.get(keys.GOAL).numpy())
+        action, task, params, logits = self.act({k: td.get(k).numpy() for k in self.in_keys})
         td.set(keys.TASK, torch.tensor(task))
         td.set(keys.TASK_PARAMS, torch.tensor(params))
         td.set(keys.TASK_LOGITS, torch.from_numpy(logits))

@@ -19,7 +19,7 @@ from tensordict import TensorDict
 
 from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
-from tamprl.domains.pickplace2d.env import ACTION_SCALE, PickPlace2DEnv
+from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 from tamprl.domains.pickplace2d.world import PickPlaceProblem
 from tamprl.tamp.expert import ExpertPolicy
 
@@ -43,12 +43,9 @@ def expert_episode(env: PickPlace2DEnv, expert: ExpertPolicy, problem: PickPlace
         label = np.zeros(4, np.float32)
         task, params = 0, [features.IGNORE] * len(features.PARAM_SLOTS)
         if cmd is not None:
-            label[:] = np.clip(cmd / ACTION_SCALE, -1.0, 1.0)
+            label[:] = cmd
             task, params = features.label(state.program.action)
-        executed = label
-        if expert.action_noise > 0:  # as ExpertPolicy.forward: noise on every row, ok or not
-            executed = label.copy()
-            executed[:3] = np.clip(executed[:3] + expert._rng.normal(0.0, expert.action_noise, (1, 3))[0], -1.0, 1.0)
+        executed = expert.perturb(label[None])[0]  # as ExpertPolicy.forward: noise on every row, ok or not
         obs_l.append(obs), lidar_l.append(lidar), label_l.append(label), exec_l.append(executed)
         task_l.append(task), params_l.append(params), ok_l.append(cmd is not None), plan_l.append(state.plan_id)
         obs, lidar, _, done = env.advance(executed)

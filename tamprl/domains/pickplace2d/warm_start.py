@@ -1,4 +1,5 @@
-"""Motion feedback (paper 3.3): SCO warm-started from a rollout of the current π_lo.
+"""Motion feedback (paper 3.3) in 2D: SCO warm-started from a rollout of the current π_lo
+(the domain's ``policy_warm_start``).
 
 Before refining an action, π_lo is rolled out for it in MuJoCo from the action's start
 state; the rollout, resampled to the schema's horizon, is SCO's initialization and the
@@ -16,9 +17,10 @@ from tamprl.data import keys
 from tamprl.domains.pickplace2d import features
 from tamprl.domains.pickplace2d.domain import parse_action
 from tamprl.domains.pickplace2d.env import ACTION_SCALE, PickPlace2DEnv, encode_goal
-from tamprl.domains.pickplace2d.symbolic import target_names
 from tamprl.domains.pickplace2d.execute import postcondition_holds
 from tamprl.domains.pickplace2d.motion_numpy import NumpyMotionStep
+from tamprl.domains.pickplace2d.symbolic import target_names
+
 
 class PolicyWarmStart:
     """``warm(world, action)`` -> the robot path of a π_lo rollout for ``action`` from
