@@ -5,11 +5,14 @@ import torch
 from tamprl.data import buffers as B
 from tamprl.data import keys
 from tamprl.data.collection import SupervisionCollector
+from tamprl.domains.pickplace2d.config import PickPlace2DConfig
+
+OBS_KEYS = (keys.OBSERVATION, keys.LIDAR, keys.GOAL)  # the 2D domain's observation_keys
 
 
 def _collect(workers: int, episodes: int = 3, seed: int = 4):
     task, motion = B.make_buffer(20_000), B.make_buffer(20_000)
-    with SupervisionCollector("pickplace2d", 1, seed=seed, workers=workers) as c:
+    with SupervisionCollector("pickplace2d", PickPlace2DConfig(objects=1), seed=seed, workers=workers) as c:
         first = c.collect(episodes, task, motion, progress=False)
         second = c.collect(1, task, motion, progress=False)  # the collector lives across calls
     return first, second, task, motion
@@ -40,20 +43,22 @@ def test_expert_episode_gives_the_rows_env_rollout_gives():
     the same supervision rows, bit for bit, and the same noise stream after."""
     import numpy as np
 
+    from conftest import domain_2d
+
     from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+    from tamprl.domains.pickplace2d.expert_episode import expert_episode
     from tamprl.domains.pickplace2d.world import sample_problem
     from tamprl.tamp.expert import ExpertPolicy
-    from tamprl.tamp.expert_episode import expert_episode
     from tamprl.tamp.run import make_solver
 
-    solver = make_solver("pickplace2d", "ff", None)
     for n, seed, follow in ((2, 3, True), (5, 11, True), (2, 8, False)):
+        solver = make_solver(domain_2d(objects=n))
         problem = sample_problem(n, seed)
         refined = solver.solve(problem, seed=seed).steps if follow else None
         rows, rngs, qpos = [], [], []
         for fast in (False, True):
             env = PickPlace2DEnv(n, seed=seed)
-            expert = ExpertPolicy(solver, n, action_noise=0.2, seed=seed)
+            expert = ExpertPolicy(solver, action_noise=0.2, seed=seed)
             if follow:
                 expert.follow(refined)
             if fast:
@@ -61,7 +66,7 @@ def test_expert_episode_gives_the_rows_env_rollout_gives():
             else:
                 roll = env.rollout(env.max_steps, expert, tensordict=env.reset_problem(problem), auto_reset=False,
                                    break_when_any_done=True)
-            rows.append(B.supervision(roll))
+            rows.append(B.supervision(roll, OBS_KEYS))
             rngs.append(expert._rng.bit_generator.state["state"])
             qpos.append(env.sim.data.qpos.copy())
         (task_a, motion_a), (task_b, motion_b) = rows
@@ -80,23 +85,24 @@ def test_noisy_expert_switches_to_place_where_the_monitor_does():
     so the expert labelled "place" where the monitor called it premature."""
     import numpy as np
 
+    from conftest import domain_2d
+
     from tamprl.domains.pickplace2d import features
-    from tamprl.domains.pickplace2d.domain import PickPlace2DDomain
     from tamprl.domains.pickplace2d.env import PickPlace2DEnv, decode_world
+    from tamprl.domains.pickplace2d.expert_episode import expert_episode
     from tamprl.domains.pickplace2d.world import sample_problem
     from tamprl.tamp.expert import ExpertPolicy
-    from tamprl.tamp.expert_episode import expert_episode
     from tamprl.tamp.run import make_solver
 
     n = 5
-    solver = make_solver("pickplace2d", "ff", None, clearance=0.2)
-    expert = ExpertPolicy(solver, n, action_noise=0.2, seed=0)
+    monitor = domain_2d(objects=n, clearance=0.2)
+    solver = make_solver(monitor)
+    expert = ExpertPolicy(solver, action_noise=0.2, seed=0)
     env = PickPlace2DEnv(n, seed=0)
-    monitor = PickPlace2DDomain()
     transfer, place = features.SCHEMA_INDEX["transfer"], features.SCHEMA_INDEX["place-and-retreat"]
     judged = []
     for seed in (3000, 3001):
-        task, _ = B.supervision(expert_episode(env, expert, sample_problem(n, seed)))
+        task, _ = B.supervision(expert_episode(env, expert, sample_problem(n, seed)), OBS_KEYS)
         schema = task[keys.TASK].reshape(-1).numpy()
         params = task[keys.TASK_PARAMS].reshape(len(schema), -1).numpy()
         for i in np.where((schema[1:] == place) & (schema[:-1] == transfer))[0] + 1:

@@ -14,6 +14,7 @@ from tamprl.domains.pickplace2d.env import PickPlace2DEnv, decode_goal, decode_w
 from tamprl.domains.pickplace2d.world import sample_problem
 from tamprl.tamp.expert import ExpertPolicy
 from tamprl.tamp.run import make_solver
+from conftest import domain_2d
 
 
 def test_specs_and_seeding():
@@ -74,7 +75,7 @@ def test_obstacle_features_see_the_nearest_other_object_from_the_grasp_point():
 @pytest.mark.parametrize("n_objects", [1, 2])
 def test_expert_solves_episodes_and_labels_them(n_objects):
     env = PickPlace2DEnv(n_objects, seed=5)
-    expert = ExpertPolicy(make_solver("pickplace2d"), n_objects)
+    expert = ExpertPolicy(make_solver(domain_2d(objects=n_objects)))
     roll = env.rollout(env.max_steps, expert, break_when_any_done=True)
     assert bool(roll["next", keys.SUCCESS][-1])
     assert roll[keys.EXPERT_OK].all()
@@ -108,11 +109,11 @@ def test_expert_with_perturbed_execution_still_succeeds_and_labels_clean_control
     from tamprl.data.buffers import supervision
 
     env = PickPlace2DEnv(1, seed=2)
-    expert = ExpertPolicy(make_solver("pickplace2d"), 1, action_noise=0.2, seed=0)
+    expert = ExpertPolicy(make_solver(domain_2d(objects=1)), action_noise=0.2, seed=0)
     roll = env.rollout(env.max_steps, expert, break_when_any_done=True)
     assert bool(roll["next", keys.SUCCESS][-1])
     executed, label = roll[keys.ACTION], roll[keys.EXPERT_ACTION]
     assert not torch.allclose(executed[:, :3], label[:, :3])
     assert torch.equal(executed[:, 3], label[:, 3])  # the gripper command is never perturbed
-    _, motion = supervision(roll)
+    _, motion = supervision(roll, (keys.OBSERVATION, keys.LIDAR, keys.GOAL))
     assert torch.equal(motion[keys.ACTION], label)

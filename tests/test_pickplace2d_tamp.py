@@ -10,13 +10,14 @@ from tamprl.domains.pickplace2d.execute import execute_plan
 from tamprl.domains.pickplace2d.schemas import SCHEMAS
 from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, goal_satisfied, sample_problem
 from tamprl.tamp.run import make_solver
+from conftest import domain_2d
 
 warnings.filterwarnings("ignore")
 
 
 @pytest.fixture(scope="module")
 def solver():
-    return make_solver("pickplace2d")
+    return make_solver(domain_2d())
 
 
 def test_sampler_is_seeded_and_respects_geometry():
@@ -163,7 +164,7 @@ def test_goals_that_name_only_some_objects_plan_and_execute():
     assert len(part.goal) == 2 and set(part.goal.items()) <= set(full.goal.items())
     assert np.allclose(part.world.obj_pos, full.world.obj_pos)  # the same scene, a smaller goal
     assert decode_goal(encode_goal(part.goal, 3), 3) == part.goal
-    sol = make_solver("pickplace2d").solve(part, seed=0)
+    sol = make_solver(domain_2d()).solve(part, seed=0)
     assert sol.solved and len(sol.steps) == 6  # two objects moved, the third left alone
     assert execute_plan(part, sol.steps).success
     env = PickPlace2DEnv(3, goal_sizes=(1,))
@@ -193,7 +194,7 @@ def test_moved_targets_plan_execute_and_reach_the_policy_inputs():
     row, edges = sample_problem(2, 31), sample_problem(2, 31, targets="edges")
     assert np.allclose(row.world.obj_pos, edges.world.obj_pos) and row.goal == edges.goal
     assert np.allclose(edges.world.targets, geo.TARGET_LAYOUTS["edges"])
-    sol = make_solver("pickplace2d").solve(edges, seed=0)
+    sol = make_solver(domain_2d()).solve(edges, seed=0)
     assert sol.solved and execute_plan(edges, sol.steps).success
     assert not execute_plan(row, sol.steps).success  # the plan went to the moved targets
     # π_lo's attention reads the target from the goal vector: unchanged for the training
@@ -223,7 +224,7 @@ def test_centre_layout_keeps_objects_off_the_targets():
         assert d.min() >= geo.TARGET_START_CLEARANCE
     from tamprl.recipes import load_recipe
 
-    assert load_recipe("recipes/pickplace2d/2obj-centre.yaml").env.targets == "centre"
+    assert load_recipe("recipes/pickplace2d/2obj-centre.yaml").domain.targets == "centre"
 
 
 def _first_grasp_clearance(solution, problem) -> float:
@@ -243,11 +244,11 @@ def test_planner_clearance_widens_the_margin_and_still_reaches_the_goal(solver):
     keeps 0.2 and the plan still executes to the goal in MuJoCo."""
     problem = sample_problem(5, 4)
     tight = solver.solve(problem, seed=0)
-    wide_solver = make_solver("pickplace2d", clearance=0.2)
+    wide_solver = make_solver(domain_2d(clearance=0.2))
     wide = wide_solver.solve(problem, seed=0)
     assert tight.solved and wide.solved
     assert _first_grasp_clearance(tight, problem) < 0.1
     assert _first_grasp_clearance(wide, problem) >= 0.2 - 1e-2
     assert execute_plan(problem, wide.steps).success
     with pytest.raises(ValueError, match="clearance must be in"):
-        make_solver("pickplace2d", clearance=0.3)
+        make_solver(domain_2d(clearance=0.3))

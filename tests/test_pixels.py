@@ -8,6 +8,7 @@ from torchrl.envs.utils import check_env_specs, step_mdp
 from tamprl.data import buffers as B
 from tamprl.data import keys
 from tamprl.data.collection import SupervisionCollector
+from tamprl.domains.pickplace2d.config import PickPlace2DConfig
 from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 from tamprl.rendering import RenderUnavailable, osmesa_available
 
@@ -44,7 +45,7 @@ def test_pixel_size_and_collected_frames_reach_the_buffers():
     assert env.reset()[keys.PIXELS].shape == (32, 32, 3)
     env.close()
     task, motion = B.make_buffer(1000), B.make_buffer(1000)
-    with SupervisionCollector("pickplace2d", 1, seed=2, pixels=True, pixel_size=32) as c:
+    with SupervisionCollector("pickplace2d", PickPlace2DConfig(objects=1), seed=2, pixels=True, pixel_size=32) as c:
         stats = c.collect(1, task, motion, progress=False)
     assert stats.kept > 0 and len(motion) == stats.kept
     frames = motion[: stats.kept][keys.PIXELS]

@@ -40,6 +40,8 @@ def make_domain(name: str, config: DomainConfig | dict | None = None) -> Domain:
     cls = domain_class(name)
     if isinstance(config, dict):
         config = cls.config_class(**config)
+    if config is not None:
+        config.validate()  # DomainConfigError naming the key
     return cls(config)
 
 

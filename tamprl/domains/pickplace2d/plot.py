@@ -11,7 +11,8 @@ from tamprl.domains.pickplace2d.symbolic import target_names
 SCHEMA_STYLE = {"moveto-and-grasp": ":", "transfer": "-", "place-and-retreat": "--"}
 
 
-def plot_solution(problem, steps, path: str, final_obj_pos=None, title: str = "") -> None:
+def plot_solution(problem, steps, path: str, final_obj_pos=None, title: str = ""):
+    """Draws the problem and every refined trajectory to ``path``; returns the figure."""
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -59,3 +60,4 @@ def plot_solution(problem, steps, path: str, final_obj_pos=None, title: str = ""
     ax.set_title(title or "refined trajectories", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    return fig
