@@ -204,3 +204,12 @@ def test_tamprl_inspect_prints_the_summary_alone_on_stdout_and_exits_2_on_a_dama
     assert good.returncode == 0, err
     assert out.splitlines()[0] == f"{tmp_path / 'good'}: 37 rows (capacity 100)" and "\x1b" not in out
     assert damaged.returncode == 2 and str(file) in damaged_err and "Traceback" not in damaged_err
+
+
+def test_the_readme_shows_the_snippet_these_tests_run():
+    """The README's "Opening a run's buffers with TorchRL alone" is this text, so what a
+    user copies is what the round-trip tests execute."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    assert B.PLAIN_TORCHRL_SNIPPET.strip() in readme

@@ -15,6 +15,7 @@ it a local Ray instance starts.
 
 from __future__ import annotations
 
+import sys
 import time
 
 from tqdm import tqdm
@@ -214,6 +215,7 @@ class TrainingActor:
 
 
 CONSOLE_EVERY_S = 5.0
+WAITING_SAY_S = 15.0  # how often the console says which node actors have not answered yet
 # How long a node that found nothing to do waits before its next step: at 0.05 s the
 # queue actors answered ~20 polls a second each and took a fifth of a core apiece.
 WAIT_S = 0.2
@@ -392,6 +394,10 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
     next_round = time.perf_counter() + 60.0 * rt.round_min
     bar = tqdm(desc="ray nodes", unit="plan", disable=not progress)
     next_console = 0.0
+    answered: set[tuple[str, int]] = set()  # node actors that finished a step: the others are starting or pending
+    actors = [("task", i) for i in range(len(tasks))] + [("motion", i) for i in range(len(motions))] + \
+        [("explore", i) for i in range(len(explorers))]
+    waiting_said = time.perf_counter()
     try:
         while len(history) < recipe.train.rounds and (time.perf_counter() - start) / 60.0 < recipe.train.collect_min:
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.05)
@@ -412,6 +418,7 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                 if kind == "round":
                     finish_round(out, rows)
                     continue
+                answered.add((kind, i))
                 if kind == "task":
                     counts["task_plans"] += out.get("planned", 0)
                 elif kind == "motion":
@@ -463,6 +470,13 @@ def run_ray(recipe, run_dir, progress: bool = True, verbose: bool = True, logger
                                 buffer=buffer_size, loss=f"{last_losses.get('loss_task', float('nan')):.3f}",
                                 v=version, success=f"{last.get('success_rate', float('nan')):.0%}")
                 next_console = time.perf_counter() + CONSOLE_EVERY_S
+                silent = [a for a in actors if a not in answered]
+                if silent and time.perf_counter() - waiting_said >= WAITING_SAY_S:
+                    waiting_said = time.perf_counter()
+                    tqdm.write(f"ray: {len(silent)} of {len(actors)} node actors have not finished a step yet "
+                               f"({', '.join(f'{k}-{j}' for k, j in silent[:6])}): starting, or pending for CPUs "
+                               f"(`ray status` shows what the cluster has; each motion node asks for "
+                               f"{MOTION_CPUS:g} CPU)", file=sys.stderr)
             if time.perf_counter() >= next_round:  # never while a round's end is in flight (next_round is inf)
                 submit_round((round_stats(), time.perf_counter() - start, len(history) + 1, seq))
                 next_round = float("inf")  # set again when this round is in
