@@ -26,8 +26,7 @@ _STR = {"type": "string"}
 _BOOL = {"type": "boolean"}
 
 
-def _point(n: int) -> dict:
-    return {"type": "array", "items": _NUM, "minItems": n, "maxItems": n}
+_VECTOR = {"type": "array", "items": _NUM, "minItems": 1}
 
 
 def _schema(name: str, description: str, properties: dict) -> dict:
@@ -65,7 +64,8 @@ SCHEMAS: dict[str, dict] = {
             "problem_seed": _INT,
             "plan_id": _INT,
             "action": _STR,
-            "traj": {"type": "array", "items": _point(3), "description": "[x, y, theta] per waypoint"},
+            "traj": {"type": "array", "items": _VECTOR, "description": "the domain's configuration per waypoint "
+                     "(2D: x, y, theta)"},
             "sco_iterations": _INT,
             "refine_s": {"type": "number", "description": "refinement time, seconds"},
             "feedback": {"type": "boolean", "description": "SCO warm-started from a policy rollout"},
@@ -78,7 +78,8 @@ SCHEMAS: dict[str, dict] = {
             "problem_seed": _INT,
             "success": _BOOL,
             "length": _INT,
-            "robot_xy": {"type": "array", "items": _point(2)},
+            "robot_xy": {"type": "array", "items": _VECTOR, "description": "the robot's point per step "
+                         "(the domain's robot_point; 2D: x, y)"},
             "weights_version": _INT,
         },
     ),

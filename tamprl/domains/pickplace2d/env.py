@@ -15,6 +15,7 @@ from torchrl.envs import EnvBase
 
 from tamprl.data import keys
 from tamprl.rendering import make_renderer
+from tamprl.seeds import training_problem_seed
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.sim import TRACK_SPEED_MARGIN, PickPlaceSim
 from tamprl.domains.pickplace2d.symbolic import check_object_count, object_names, target_names
@@ -146,7 +147,7 @@ class PickPlace2DEnv(EnvBase):
             s = int(tensordict[keys.PROBLEM_SEED].reshape(-1)[0])
             seed = s if s >= 0 else None
         if seed is None:
-            seed = int(self._rng.integers(0, 2**31 - 1))
+            seed = training_problem_seed(self._rng)  # never one of evaluation's seeds
         self.reset_to(sample_problem(self.n_objects, seed, self.goal_sizes, self.targets))
         return self._observe(reward=None)
 
