@@ -32,10 +32,12 @@ def collect_rate(n_objects: int, episodes: int, seed: int, workers: int = 1, pix
     The collector starts once (worker processes cost seconds) and is timed per repeat."""
     from tamprl.data import buffers as B
     from tamprl.data.collection import SupervisionCollector
+    from tamprl.domains.pickplace2d.config import PickPlace2DConfig
 
     t0 = time.perf_counter()
     rates, kepts, secs = [], [], []
-    with SupervisionCollector("pickplace2d", n_objects, seed, workers=workers, pixels=pixels) as c:
+    config = PickPlace2DConfig(objects=n_objects)  # a recipe's domain section, defaults otherwise
+    with SupervisionCollector("pickplace2d", config, seed, workers=workers, pixels=pixels) as c:
         startup = time.perf_counter() - t0
         for _ in range(repeats):
             task, motion = B.make_buffer(200_000), B.make_buffer(200_000)
@@ -69,10 +71,10 @@ def train_rate(batch_size: int, steps: int = 200) -> float:
     from tamprl.data import keys
     from tamprl.domains.pickplace2d import features
     from tamprl.objectives import MotionImitationLoss, TaskImitationLoss
-    from tamprl.recipes import Recipe
-    from tamprl.train import build_policy
+    from tamprl.policies.kinds import build_policy
+    from tamprl.recipes import recipe_from_dict
 
-    policy = build_policy(Recipe(objects=2))
+    policy = build_policy(recipe_from_dict({"domain": {"name": "pickplace2d", "objects": 2}}, "bench_collect"))
     n = batch_size
     td = TensorDict(
         {

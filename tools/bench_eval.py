@@ -3,7 +3,7 @@
 Evaluates a checkpoint on the same seeded held-out problems three times per repeat:
 through the policy's torch modules in ``env.rollout`` (the reference), as the NumPy
 snapshot (``tamprl.domains.pickplace2d.policy_numpy``) stepping the env by
-``env.advance`` while recording each failed episode's trace (what a failure analysis,
+the domain's ``advance`` while recording each failed episode's trace (what a failure analysis,
 ``tools/failures_2d.py``, gets), and the same without traces (what ``evaluate`` runs
 by default). MuJoCo is the same in all. The table gives medians over repeats, the
 success rate each way (they agree: the snapshot computes the same function) and the
@@ -38,23 +38,26 @@ def main() -> None:
     import torch
 
     from tamprl.domains.pickplace2d.env import STEPS_PER_OBJECT
-    from tamprl.train import evaluate, load_policy
+    from tamprl.evaluation import evaluate
+    from tamprl.recipes import domain_for_test
+    from tamprl.training.checkpoints import load_policy
 
     torch.set_num_threads(1)
     policy, recipe = load_policy(args.checkpoint)
-    n = recipe.objects
-    # (numpy, traced): a failure callback makes evaluate record each failed episode's trace
+    n = recipe.domain.objects
+    domain = domain_for_test(recipe, {})  # full goals, row targets: tamprl eval's test
+    # (fast, traced): a failure callback makes evaluate record each failed episode's trace
     modes = {"torch": (False, True), "numpy+trace": (True, True), "numpy": (True, False)}
     rows = {m: [] for m in modes}
     for _ in range(args.repeats):
-        for m, (numpy, traced) in modes.items():
+        for m, (fast, traced) in modes.items():
             steps = []
 
             def count(trace, problem, steps=steps):  # failed episodes' lengths; successes come from the result
                 steps.append(len(trace))
 
             t = time.perf_counter()
-            res = evaluate(policy, n, args.episodes, args.seed, on_failure=count if traced else None, numpy=numpy)
+            res = evaluate(policy, domain, args.episodes, args.seed, on_failure=count if traced else None, fast=fast)
             wall = time.perf_counter() - t
             ok = round(res.success_rate * args.episodes)
             failed = sum(steps) if traced else (args.episodes - ok) * STEPS_PER_OBJECT * n  # a failure runs to the step limit

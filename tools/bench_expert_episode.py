@@ -2,10 +2,11 @@
 
 Refines one plan per seeded problem, then executes it with the DART-noised expert
 both ways (``env.rollout`` with the expert as its policy, the reference, and the NumPy
-loop in ``tamprl.tamp.expert_episode``), each followed by the split into the task and
-motion rows the buffers take. MuJoCo, the expert's tracking and the rows are the same
-both ways (``tests/test_collection.py``); the table gives medians over repeats of the
-time a step, the rows per plan, and the ratio, the rollout's time over the loop's.
+loop in ``tamprl.domains.pickplace2d.expert_episode``), each followed by the split
+into the task and motion rows the buffers take. MuJoCo, the expert's tracking and the
+rows are the same both ways (``tests/test_collection.py``); the table gives medians
+over repeats of the time a step, the rows per plan, and the ratio, the rollout's time
+over the loop's.
 
     python tools/bench_expert_episode.py --objects 1,2,5 --problems 10 --repeats 3
 """
@@ -38,22 +39,22 @@ def main() -> None:
     from tqdm import tqdm
 
     from tamprl.data import buffers as B
-    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
-    from tamprl.domains.pickplace2d.world import sample_problem
+    from tamprl.domains import make_domain
+    from tamprl.domains.pickplace2d.expert_episode import expert_episode
     from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.tamp.expert import ExpertPolicy
-    from tamprl.tamp.expert_episode import expert_episode
     from tamprl.tamp.run import make_solver
 
     small_net_cpu_mode()
     torch.set_num_threads(1)
-    solver = make_solver("pickplace2d", "ff", None)
     rows_out = []
     for n in [int(x) for x in args.objects.split(",")]:
-        env = PickPlace2DEnv(n, seed=args.seed)
+        domain = make_domain("pickplace2d", {"objects": n})  # the expert's domain: its objects are the env's
+        solver = make_solver(domain, "ff", None)
+        env = domain.make_env(seed=args.seed)
         plans = []
         for i in tqdm(range(args.problems), desc=f"{n} objects: refining", leave=False):
-            problem = sample_problem(n, args.seed + i)
+            problem = domain.sample_problem(args.seed + i)
             sol = solver.solve(problem, seed=args.seed + i)
             if sol.solved:
                 plans.append((problem, sol.steps))
@@ -62,14 +63,14 @@ def main() -> None:
             steps = rows = 0
             t0 = time.perf_counter()
             for k, (problem, refined) in enumerate(plans):
-                expert = ExpertPolicy(solver, n, action_noise=args.noise, seed=k)
+                expert = ExpertPolicy(solver, action_noise=args.noise, seed=k)
                 expert.follow(refined)
                 if fast:
                     roll = expert_episode(env, expert, problem)
                 else:
                     roll = env.rollout(env.max_steps, expert, tensordict=env.reset_problem(problem),
                                        auto_reset=False, break_when_any_done=True)
-                task_td, _ = B.supervision(roll)
+                task_td, _ = B.supervision(roll, domain.observation_keys)
                 steps += roll.shape[0]
                 rows += len(task_td)
             return (time.perf_counter() - t0) / max(steps, 1) * 1e3, rows

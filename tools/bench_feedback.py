@@ -44,17 +44,18 @@ def main() -> None:
 
     small_net_cpu_mode()
 
+    from tamprl.domains.pickplace2d.warm_start import PolicyWarmStart
     from tamprl.domains.pickplace2d.world import sample_problem
-    from tamprl.tamp.feedback import PolicyWarmStart
     from tamprl.tamp.run import make_solver
     from tamprl.tamp.solver import TAMPStats
-    from tamprl.train import load_policy
+    from tamprl.training.checkpoints import load_policy
 
     policy, recipe = load_policy(args.checkpoint)
-    n = args.objects or recipe.objects
-    if n != recipe.objects:
-        raise SystemExit(f"{args.checkpoint}: trained for {recipe.objects} objects; π_lo's inputs fix that count")
-    solver = make_solver(recipe.domain, **recipe.domain_options())
+    trained = recipe.domain.objects
+    n = args.objects or trained
+    if n != trained:
+        raise SystemExit(f"{args.checkpoint}: trained for {trained} objects; π_lo's inputs fix that count")
+    solver = make_solver(recipe.make_domain())  # the recipe's planner settings (domain.clearance)
     warm = PolicyWarmStart(policy, n)
     warm_torch = PolicyWarmStart(policy, n, numpy=False)
     rows = []

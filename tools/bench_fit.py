@@ -1,13 +1,14 @@
-"""Benchmark ``Trainer.fit`` on a run's own buffers: TorchRL's sampling against tamprl's.
+"""Benchmark ``ImitationTrainer.fit`` on a run's own buffers: TorchRL's sampling against tamprl's.
 
 Resumes a run folder (its checkpoint and the buffers it saved) and times gradient
 steps, alternating two ways of feeding them: the reference, each minibatch drawn with
 ``ReplayBuffer.sample`` and the weight average updated by
-``AveragedModel.update_parameters``; and what ``Trainer`` does, minibatches read from
-the buffers' memmap storage by ``tamprl.data.sampling.StorageSampler`` and the average
-updated from tensor lists built once (``Trainer._update_ema``, the same arithmetic).
-The networks, losses and optimizers are the same. The table gives medians over
-repeats of the time a step and the ratio, the reference's over tamprl's.
+``AveragedModel.update_parameters``; and what ``ImitationTrainer`` does, minibatches
+read from the buffers' memmap storage by ``tamprl.data.sampling.StorageSampler`` and
+the average updated from tensor lists built once
+(``tamprl.training.ema.WeightAverage.update``, the same arithmetic). The networks,
+losses and optimizers are the same. The table gives medians over repeats of the time
+a step and the ratio, the reference's over tamprl's.
 
     python tools/bench_fit.py RUN_DIR [--recipe RECIPE] [--steps 100] [--repeats 5]
 """
@@ -29,6 +30,19 @@ import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 
+def _ramped_ema(decay: float):
+    """WeightAverage's arithmetic as an ``AveragedModel`` ``multi_avg_fn``: the decay
+    min(decay, (1 + n) / (10 + n)), one fused lerp (the reference way's average)."""
+    import torch
+
+    @torch.no_grad()
+    def update(averaged: list, current: list, n) -> None:
+        d = min(decay, (1.0 + float(n)) / (10.0 + float(n)))
+        torch._foreach_lerp_(averaged, current, 1.0 - d)
+
+    return update
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", help="a training run's folder (checkpoint.pt and buffers/)")
@@ -41,7 +55,9 @@ def main() -> None:
     import torch
 
     from tamprl.recipes import load_recipe
-    from tamprl.train import CHECKPOINT, Trainer, load_policy
+    from tamprl.training.checkpoints import CHECKPOINT, load_policy
+    from tamprl.training.ema import WeightAverage
+    from tamprl.training.imitation import ImitationTrainer
 
     src = Path(args.run_dir)
     if not (src / CHECKPOINT).exists():
@@ -52,12 +68,12 @@ def main() -> None:
         run.mkdir()
         shutil.copy2(src / CHECKPOINT, run / CHECKPOINT)
         (run / "buffers").symlink_to((src / "buffers").resolve())
-        trainer = Trainer(recipe, run, progress=False, verbose=False)
+        trainer = ImitationTrainer(recipe, run, progress=False, verbose=False)
         sizes = {name: len(b) for name, b in trainer.buffers.items()}
-        tamprl_mixed, tamprl_ema = Trainer._mixed, Trainer._update_ema
+        tamprl_mixed, tamprl_ema = ImitationTrainer._mixed, WeightAverage.update
 
         def reference_mixed(self, parts, keys_):
-            """Trainer._mixed as it was, through ReplayBuffer.sample."""
+            """ImitationTrainer._mixed as it was, through ReplayBuffer.sample."""
             live = [(self.buffers[n], w) for n, w in parts if w > 0 and len(self.buffers[n])]
             bs = self.recipe.train.batch_size
             total = sum(w for _, w in live)
@@ -73,8 +89,12 @@ def main() -> None:
             return tds[0] if len(tds) == 1 else torch.cat(tds)
 
         def reference_ema(self):
-            self.ema.update_parameters(self.policy)
+            """The torch AveragedModel's own update (modules walked every step), on
+            WeightAverage's ramped decay."""
+            self.averaged.update_parameters(self.policy)
 
+        if trainer.ema is not None:
+            trainer.ema.averaged.multi_avg_fn = _ramped_ema(trainer.ema.decay)  # read by update_parameters only
         ways = {"ReplayBuffer.sample + AveragedModel": (reference_mixed, reference_ema),
                 "StorageSampler + lists built once": (tamprl_mixed, tamprl_ema)}
         trainer.fit(20)  # warm up both paths' first-call costs
@@ -82,18 +102,16 @@ def main() -> None:
         try:
             for _ in range(args.repeats):
                 for w, (mixed, ema) in ways.items():
-                    Trainer._mixed, Trainer._update_ema = mixed, ema
-                    if trainer.ema is None:
-                        Trainer._update_ema = tamprl_ema
+                    ImitationTrainer._mixed, WeightAverage.update = mixed, ema
                     t0 = time.perf_counter()
                     trainer.fit(args.steps)
                     times[w].append((time.perf_counter() - t0) / args.steps * 1e3)
         finally:
-            Trainer._mixed, Trainer._update_ema = tamprl_mixed, tamprl_ema
+            ImitationTrainer._mixed, WeightAverage.update = tamprl_mixed, tamprl_ema
         trainer.close()
     med = {w: statistics.median(v) for w, v in times.items()}
     ref, ours = med.values()
-    print(f"# Trainer.fit on {src} ({recipe.objects} objects, batch {recipe.train.batch_size}), "
+    print(f"# ImitationTrainer.fit on {src} ({recipe.domain.objects} objects, batch {recipe.train.batch_size}), "
           f"{args.steps} steps x {args.repeats} repeats, one thread")
     print("# buffer rows: " + ", ".join(f"{k} {v:,}" for k, v in sizes.items()))
     print(f"{'minibatches and average':<38}{'ms/step':>9}{'vs reference':>14}")

@@ -19,7 +19,7 @@ def run(runtime: str, objects: int, motion_nodes: int, minutes: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/pickplace2d/smoke-ray.yaml", "--out", str(out), "--quiet",
-                f"runtime.kind={runtime}", f"objects={objects}", f"runtime.motion_nodes={motion_nodes}",
+                f"runtime.kind={runtime}", f"domain.objects={objects}", f"runtime.motion_nodes={motion_nodes}",
                 "runtime.train_steps_per_call=0", "feedback.motion=false", "feedback.task=false", "train.rounds=1",
                 f"runtime.round_min={minutes}", "eval.episodes=1", "train.time_budget_min=30"]
         proc = subprocess.run(args, capture_output=True, text=True)

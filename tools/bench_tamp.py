@@ -24,22 +24,30 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 PAPER_PLANS_PER_MIN_PER_PROC = 1600 / (120 * 18)
-_SOLVER = None
+_PLANNER: tuple[str, str | None] = ("ff", None)  # (planner, qp_solver) of this worker's solvers
+_SOLVERS: dict = {}  # object count -> solver (its domain's objects setting samples the problems)
 
 
 def _init(planner: str, qp_solver: str | None) -> None:
-    global _SOLVER
+    global _PLANNER
     warnings.filterwarnings("ignore")
-    from tamprl.tamp.run import make_solver
+    _PLANNER = (planner, qp_solver)
 
-    _SOLVER = make_solver("pickplace2d", planner, qp_solver)
+
+def _solver(n: int):
+    if n not in _SOLVERS:
+        from tamprl.domains import make_domain
+        from tamprl.tamp.run import make_solver
+
+        _SOLVERS[n] = make_solver(make_domain("pickplace2d", {"objects": n}), *_PLANNER)
+    return _SOLVERS[n]
 
 
 def _run(job: tuple[int, int]) -> dict:
     from tamprl.tamp.run import plan_and_execute
 
     n, seed = job
-    return plan_and_execute(_SOLVER, n, seed).summary()
+    return plan_and_execute(_solver(n), seed).summary()
 
 
 def main() -> None:

@@ -3,11 +3,12 @@ trained policy's training state, as torch runs it by default and as tamprl does.
 
 Weight decay drives dead units' weights through the denormal range, where x86
 arithmetic is much slower; ``small_net_cpu_mode`` (tamprl/policies/cpu.py) flushes
-them in every process, and the Trainer uses the fused Adam (``tamprl.train.adam``).
-The reference is torch's default: denormals kept, the per-parameter Adam. Batches are
-random rows with the dataset's shapes; the training state is reloaded before each
-repeat (flushing zeroes denormal weights as Adam touches them). Pass a run's
-checkpoint (RUN_DIR/checkpoint.pt) to time its training iterate and Adam moments.
+them in every process, and the ImitationTrainer uses the fused Adam
+(``tamprl.training.imitation.adam``). The reference is torch's default: denormals
+kept, the per-parameter Adam. Batches are random rows with the dataset's shapes; the
+training state is reloaded before each repeat (flushing zeroes denormal weights as
+Adam touches them). Pass a run's checkpoint (RUN_DIR/checkpoint.pt) to time its
+training iterate and Adam moments.
 
     python tools/bench_training.py [--checkpoint CKPT ...] [--steps 100] [--repeats 3]
 """
@@ -66,7 +67,7 @@ def training_state(checkpoint: str, fused: bool = False):
     """(policy, recipe, task_opt, motion_opt) as training resumes them: a run's
     checkpoint keeps the training iterate and Adam's moments (shipped checkpoints keep
     only the averaged weights; their optimizers start fresh)."""
-    from tamprl.train import load_policy
+    from tamprl.training.checkpoints import load_policy
 
     policy, recipe = load_policy(checkpoint)
     state = torch.load(checkpoint, weights_only=False)
@@ -90,11 +91,11 @@ def step_ms(checkpoint: str, flush: bool, fused: bool, steps: int, batch: int) -
     torch.set_flush_denormal(False)  # load the weights as saved
     policy, recipe, task_opt, motion_opt = training_state(checkpoint, fused)
     torch.set_flush_denormal(flush)
-    # as Trainer: with obstacle slots (policy.obstacles) the loss recomputes the attention from the rows
-    recompute = policy.attention if recipe.policy.obstacles else None
+    # as ImitationTrainer: with obstacle slots (domain.obstacles) the loss recomputes the attention from the rows
+    recompute = policy.attention if recipe.make_domain().policy_inputs().recompute_attention else None
     task_loss = TaskImitationLoss(policy.task_policy)
     motion_loss = MotionImitationLoss(policy.motion_policy, attention=recompute)
-    td = random_batch(recipe.objects, batch, torch.Generator().manual_seed(0))
+    td = random_batch(recipe.domain.objects, batch, torch.Generator().manual_seed(0))
     policy.train()
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -126,7 +127,7 @@ def main() -> None:
         ms = [statistics.median(step_ms(ck, flush, fused, args.steps, args.batch) for _ in range(args.repeats))
               for flush, fused in ((False, False), (True, False), (True, True))]
         name = ck if len(ck) <= 35 else "..." + ck[-32:]
-        print(f"{name:<36}{recipe.objects:>8}{100 * den / tot:>9.1f}%{ms[0]:>14.2f}{ms[1]:>9.2f}{ms[2]:>13.2f}"
+        print(f"{name:<36}{recipe.domain.objects:>8}{100 * den / tot:>9.1f}%{ms[0]:>14.2f}{ms[1]:>9.2f}{ms[2]:>13.2f}"
               f"{ms[0] / ms[2]:>8.1f}x")
 
 

@@ -49,38 +49,43 @@ def main() -> None:
 
     from tamprl.domains.pickplace2d.failures import CATEGORIES, FLAGS, REPLAN_OUTCOMES, TRANSFER_DETAILS, classify, replan
     from tamprl.domains.pickplace2d.world import parse_goal_sizes
+    from tamprl.evaluation import evaluate
     from tamprl.policies.cpu import small_net_cpu_mode
-    from tamprl.train import evaluate, load_policy
+    from tamprl.recipes import domain_for_test
+    from tamprl.training.checkpoints import load_policy
 
     small_net_cpu_mode()
     policy, recipe = load_policy(args.checkpoint)
+    n_objects = recipe.domain.objects
     try:
-        sizes = parse_goal_sizes(args.goal_sizes, recipe.objects)
+        sizes = parse_goal_sizes(args.goal_sizes, n_objects)
     except ValueError as exc:
-        raise SystemExit(f"failures_2d: --goal-sizes {exc} ({args.checkpoint} has {recipe.objects} objects)") from None
+        raise SystemExit(f"failures_2d: --goal-sizes {exc} ({args.checkpoint} has {n_objects} objects)") from None
     if recipe.policy.kind != "hierarchical":
         raise SystemExit(f"{args.checkpoint}: policy.kind is {recipe.policy.kind!r}; the categories read π_hi's "
                          "abstract actions, so only hierarchical checkpoints can be analysed")
+    # tamprl eval's test (full goals, row targets: the recipe's own clearance) with --targets and --goal-sizes
+    domain = domain_for_test(recipe, {"targets": args.targets, "eval_goal_sizes": list(sizes)})
     failed: list[dict] = []
     solver = None
     if args.replan:
         from tamprl.tamp.run import make_solver
 
-        solver = make_solver(recipe.domain, **recipe.domain_options())
+        solver = make_solver(domain)
 
     def on_failure(trace, problem):
-        row = {"seed": int(problem.seed), **classify(trace, problem, recipe.objects)}
+        row = {"seed": int(problem.seed), **classify(trace, problem, n_objects)}
         if solver is not None:
-            row["replan"] = replan(trace, problem, recipe.objects, solver)
+            row["replan"] = replan(trace, problem, n_objects, solver)
         failed.append(row)
 
     with torch.no_grad():
-        res = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=not args.json, on_failure=on_failure,
-                       targets=args.targets, goal_sizes=sizes, numpy=not args.torch)
+        res = evaluate(policy, domain, args.episodes, args.seed, progress=not args.json, on_failure=on_failure,
+                       fast=not args.torch)
     cats = Counter(f["category"] for f in failed)
     flags = Counter(x for f in failed for x in f["flags"])
     n = args.episodes
-    print(f"# {args.checkpoint}: {recipe.objects} object(s), targets {args.targets}, "
+    print(f"# {args.checkpoint}: {n_objects} object(s), targets {args.targets}, "
           f"goal sizes {','.join(map(str, sizes)) or 'all'}, "
           f"seeds {args.seed}..{args.seed + n - 1}, "
           f"success {100 * res.success_rate:.1f}% ({len(failed)} failed), distance reduced {res.distance_reduced:.1f}%")

@@ -1,6 +1,6 @@
 """Retrain π_lo offline on a run's saved motion buffers, keep its π_hi, and compare π_lo
 settings in closed loop on held-out problems: a question about π_lo's inputs (here
-``policy.obstacles``) answered on the same data, without a training run per setting.
+``domain.obstacles``) answered on the same data, without a training run per setting.
 
     python tools/fit_motion_offline.py RUN_DIR --obstacles 0,2 [--steps 40000] \
         [--episodes 300] [--seed 2000000] [--train-seed 0] [--save-dir DIR] [--from-run] [--motion-hidden 256,256]
@@ -9,7 +9,8 @@ Each setting trains a fresh π_lo with the run's recipe (Adam, learning rate, we
 decay, batch, the weight average, the base/exploration mix of ``train.mix``) from the
 same seed, for the same number of steps (``--from-run``: from the run's own π_lo
 instead, to ask whether more gradient steps on the same data help). π_hi is the run's
-checkpoint's. Then the whole policy runs bare, like ``tamprl eval`` on the same seeds. Settings run one
+checkpoint's. Then the whole policy runs bare, like ``tamprl eval`` on the same seeds
+(full goals, row targets). Settings run one
 after another; run two copies with one setting each to use both cores.
 """
 
@@ -31,7 +32,7 @@ from pathlib import Path  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", help="a run directory with checkpoint.pt and buffers/")
-    ap.add_argument("--obstacles", default="0,2", help="policy.obstacles settings to compare, comma separated")
+    ap.add_argument("--obstacles", default="0,2", help="domain.obstacles settings to compare, comma separated")
     ap.add_argument("--steps", type=int, default=40_000)
     ap.add_argument("--episodes", type=int, default=300)
     ap.add_argument("--seed", type=int, default=2_000_000, help="first held-out problem seed")
@@ -39,31 +40,38 @@ def main() -> None:
     ap.add_argument("--save-dir", default="", help="write each setting's policy here as a checkpoint")
     ap.add_argument("--motion-hidden", default="", help="π_lo's hidden layer sizes (default: the run's recipe)")
     ap.add_argument("--from-run", action="store_true",
-                    help="start from the run's π_lo (the setting must be the run's policy.obstacles)")
+                    help="start from the run's π_lo (the setting must be the run's domain.obstacles)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
 
     from tamprl.data import buffers as B
-    from tamprl.train import CHECKPOINT, Trainer, evaluate, load_policy
+    from tamprl.evaluation import evaluate
+    from tamprl.recipes import RecipeError, domain_for_test
+    from tamprl.training.checkpoints import CHECKPOINT, load_policy
+    from tamprl.training.imitation import ImitationTrainer
 
     run = Path(args.run_dir)
     run_policy, run_recipe = load_policy(run / CHECKPOINT)  # π_hi comes from here
     settings = [int(s) for s in args.obstacles.split(",") if s.strip()]
     hidden = [int(h) for h in args.motion_hidden.split(",") if h.strip()]
-    own = (run_recipe.policy.obstacles, list(run_recipe.policy.motion_hidden))
+    own = (run_recipe.domain.obstacles, list(run_recipe.policy.motion_hidden))
     if args.from_run and any((k, hidden or own[1]) != own for k in settings):
-        raise SystemExit(f"--from-run: {run / CHECKPOINT} has policy.obstacles {own[0]} and policy.motion_hidden "
+        raise SystemExit(f"--from-run: {run / CHECKPOINT} has domain.obstacles {own[0]} and policy.motion_hidden "
                          f"{own[1]}, got --obstacles {args.obstacles} --motion-hidden {args.motion_hidden or '(run)'}")
     rows = []
     for k in settings:
         recipe = copy.deepcopy(run_recipe)
-        recipe.policy.obstacles = k
+        recipe.domain.obstacles = k
         if hidden:
             recipe.policy.motion_hidden = hidden
         recipe.seed = args.train_seed
+        try:  # tamprl eval's test (full goals, row targets) with this setting; it also checks the setting
+            test = domain_for_test(recipe, {})
+        except RecipeError as exc:
+            raise SystemExit(f"--obstacles {k}: {exc}") from None
         with tempfile.TemporaryDirectory() as tmp:
-            trainer = Trainer(recipe, tmp, progress=True, verbose=False)
+            trainer = ImitationTrainer(recipe, tmp, progress=True, verbose=False)
             for policy in (trainer.policy, trainer.eval_policy):
                 policy.task_policy.load_state_dict(run_policy.task_policy.state_dict())
                 if args.from_run:
@@ -76,7 +84,7 @@ def main() -> None:
             loss = trainer.fit(args.steps, train_task=False)["loss_motion"]
             fit_s = time.perf_counter() - t0
             with torch.no_grad():
-                res = evaluate(trainer.eval_policy, recipe.objects, args.episodes, args.seed, progress=True)
+                res = evaluate(trainer.eval_policy, test, args.episodes, args.seed, progress=True)
             if args.save_dir:
                 trainer.save_eval_policy(Path(args.save_dir) / f"obstacles{k}.pt")
         rows.append((k, loss, res, fit_s))

@@ -1,6 +1,6 @@
 """Fit π_hi offline on a run's saved task buffer and compare policy settings on
 held-out plans: a minute of supervised learning instead of a training run, for
-questions about π_hi's inputs (here ``policy.input_scale``).
+questions about π_hi's inputs (here ``domain.input_scale``).
 
     python tools/fit_task_offline.py RUN_DIR/buffers/task --objects 5 --steps 4000 \
         [--input-scale uniform,per-entry] [--seed 0]
@@ -36,12 +36,12 @@ def main() -> None:
 
     from tamprl.data import buffers as B
     from tamprl.data import keys
+    from tamprl.domains.pickplace2d.config import INPUT_SCALES
     from tamprl.domains.pickplace2d.features import SCHEMA_INDEX
     from tamprl.objectives import TaskImitationLoss
-    from tamprl.recipes import INPUT_SCALES, Recipe
-    from tamprl.train import build_policy
-
     from tamprl.policies.cpu import small_net_cpu_mode
+    from tamprl.policies.kinds import build_policy
+    from tamprl.recipes import recipe_from_dict
 
     small_net_cpu_mode()
     settings = [s.strip() for s in args.input_scale.split(",") if s.strip()]
@@ -56,8 +56,8 @@ def main() -> None:
     print(f"{'input_scale':<12}{'val loss':>10}{'action acc':>12}{'type acc':>10}{'transfer obj':>14}{'transfer targ':>15}")
     for setting in settings:
         torch.manual_seed(args.seed)
-        recipe = Recipe(objects=args.objects)
-        recipe.policy.input_scale = setting
+        recipe = recipe_from_dict({"domain": {"name": "pickplace2d", "objects": args.objects, "input_scale": setting}},
+                                  "fit_task_offline")
         pol = build_policy(recipe).task_policy
         loss = TaskImitationLoss(pol)
         t = recipe.train

@@ -40,7 +40,10 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     import torch
 
-    from tamprl.train import CHECKPOINT, Trainer, evaluate, load_policy
+    from tamprl.evaluation import evaluate
+    from tamprl.recipes import domain_for_test
+    from tamprl.training.checkpoints import CHECKPOINT, load_policy
+    from tamprl.training.imitation import ImitationTrainer
 
     run = Path(args.run_dir)
     if not (run / CHECKPOINT).exists() or not (run / "buffers").is_dir():
@@ -52,12 +55,14 @@ def main() -> None:
         work = Path(tmp)
         shutil.copy(run / CHECKPOINT, work / CHECKPOINT)
         os.symlink((run / "buffers").resolve(), work / "buffers")
-        trainer = Trainer(recipe, work, progress=True, verbose=False)  # resumes: weights, average, Adam, buffers
+        # resumes: weights, average, Adam, buffers
+        trainer = ImitationTrainer(recipe, work, progress=True, verbose=False)
         t0 = time.perf_counter()
         steps, losses = trainer.fit_decaying(args.lr_end, steps=args.steps)
         fit_s = time.perf_counter() - t0
         with torch.no_grad():
-            res = evaluate(trainer.eval_policy, recipe.objects, args.episodes, args.seed, progress=True)
+            # tamprl eval's test: full goals, row targets
+            res = evaluate(trainer.eval_policy, domain_for_test(recipe, {}), args.episodes, args.seed, progress=True)
         if args.save:
             trainer.save_eval_policy(args.save)
     out = {"run": str(run), "steps": steps, "lr_end": args.lr_end, "fit_s": round(fit_s, 1),

@@ -65,11 +65,12 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     import torch
 
+    from tamprl.evaluation import evaluate
     from tamprl.policies.cpu import small_net_cpu_mode
+    from tamprl.recipes import RecipeError, domain_for_test
+    from tamprl.training.checkpoints import load_policy
 
     small_net_cpu_mode()
-    from tamprl.train import evaluate, load_policy
-
     sizes = tuple(int(k) for k in args.goal_sizes.split(",") if k.strip())
     settings = {"seed": args.seed, "targets": args.targets, "goal_sizes": list(sizes)}
     rows = []
@@ -77,18 +78,23 @@ def main() -> None:
         label, _, path = spec.rpartition("=") if "=" in spec else ("", "", spec)
         policy, recipe = load_policy(path)
         label = label or condition(recipe)
+        # the standard test (full goals, row targets) with this run's --targets and --goal-sizes
+        try:
+            domain = domain_for_test(recipe, {"targets": args.targets, "eval_goal_sizes": list(sizes)})
+        except RecipeError as exc:
+            raise SystemExit(f"results_2d: {path}: {exc}") from None
+        n = recipe.domain.objects
         t = time.perf_counter()
-        ev = evaluate(policy, recipe.objects, args.episodes, args.seed, progress=True, goal_sizes=sizes,
-                      targets=args.targets)
+        ev = evaluate(policy, domain, args.episodes, args.seed, progress=True)
         state = torch.load(path, weights_only=False)
         history = state.get("history", [])
         rows.append({
-            "label": label, "checkpoint": path, "objects": recipe.objects, **ev.to_dict(),
+            "label": label, "checkpoint": path, "objects": n, **ev.to_dict(),
             "train_min": round(state.get("elapsed", 0.0) / 60.0, 1),
             "curve": [(h["wall_s"] / 60.0, h["success_rate"]) for h in history if "success_rate" in h],
             "eval_s": round(time.perf_counter() - t, 1), **settings, "sha256": _sha256(path),
         })
-        print(f"{label:<16} {recipe.objects} obj  success {100 * ev.success_rate:5.1f}%  "
+        print(f"{label:<16} {n} obj  success {100 * ev.success_rate:5.1f}%  "
               f"distance reduced {ev.distance_reduced:5.1f}%  ({path})", flush=True)
 
     out = Path(args.out)

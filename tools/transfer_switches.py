@@ -102,22 +102,23 @@ def from_run(run_dir: str, n: int) -> None:
 
 def from_expert(problems: int, n: int, noise: float, seed: int, servo: bool) -> None:
     from tamprl.data import buffers as B
+    from tamprl.domains import make_domain
     from tamprl.domains.pickplace2d import execute
-    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
-    from tamprl.domains.pickplace2d.world import goal_satisfied, sample_problem
+    from tamprl.domains.pickplace2d.expert_episode import expert_episode
+    from tamprl.domains.pickplace2d.world import goal_satisfied
     from tamprl.tamp.expert import ExpertPolicy
-    from tamprl.tamp.expert_episode import expert_episode
     from tamprl.tamp.run import make_solver
 
     if not servo:
         execute.SERVO_STEPS = 0  # ActionProgram reads it per action: the expert before the servo
-    solver = make_solver("pickplace2d", "ff", None, clearance=0.2)
-    expert = ExpertPolicy(solver, n, action_noise=noise, seed=seed)
-    env = PickPlace2DEnv(n, seed=seed)
+    domain = make_domain("pickplace2d", {"objects": n, "clearance": 0.2})
+    solver = make_solver(domain, "ff", None)
+    expert = ExpertPolicy(solver, action_noise=noise, seed=seed)
+    env = domain.make_env(seed=seed)
     gaps, ok, rows = [], 0, 0
     for s in range(seed, seed + problems):
-        problem = sample_problem(n, s)
-        task, _ = B.supervision(expert_episode(env, expert, problem))
+        problem = domain.sample_problem(s)
+        task, _ = B.supervision(expert_episode(env, expert, problem), domain.observation_keys)
         ok += goal_satisfied(env.sim.object_positions(), problem.goal, problem.world.targets)
         rows += len(task)
         gaps.append(_switches(*_held_gaps(task, n)))
@@ -139,10 +140,10 @@ def main() -> None:
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     if args.run:
-        from tamprl.train import load_policy
+        from tamprl.training.checkpoints import load_policy
 
         _, recipe = load_policy(os.path.join(args.run, "checkpoint.pt"))
-        from_run(args.run, recipe.objects)
+        from_run(args.run, recipe.domain.objects)
     else:
         from_expert(args.expert, args.objects, args.noise, args.seed, not args.no_servo)
 
