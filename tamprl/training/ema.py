@@ -22,8 +22,16 @@ class WeightAverage:
     def __init__(self, policy: torch.nn.Module, decay: float):
         self.decay = decay
         self.policy = policy
-        self.averaged = AveragedModel(policy)
+        # the same ramp for AveragedModel's own update_parameters (a reference in tests and benchmarks)
+        self.averaged = AveragedModel(policy, multi_avg_fn=self._ramped_lerp)
         self._tensors = None
+
+    def ramped(self, n: int) -> float:
+        return min(self.decay, (1.0 + n) / (10.0 + n))
+
+    @torch.no_grad()
+    def _ramped_lerp(self, averaged: list, current: list, n) -> None:
+        torch._foreach_lerp_(averaged, current, 1.0 - self.ramped(float(n)))
 
     @property
     def module(self) -> torch.nn.Module:
@@ -48,8 +56,7 @@ class WeightAverage:
         if n == 0:
             torch._foreach_copy_(averaged, current)
         else:
-            d = min(self.decay, (1.0 + n) / (10.0 + n))
-            torch._foreach_lerp_(averaged, current, 1.0 - d)  # one fused update for all tensors
+            torch._foreach_lerp_(averaged, current, 1.0 - self.ramped(n))  # one fused update for all tensors
         if buffers:
             torch._foreach_copy_(avg_buffers, buffers)
         self.averaged.n_averaged += 1
