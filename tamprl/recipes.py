@@ -286,7 +286,7 @@ def _with_parents(data: dict, path: Path, seen: tuple) -> dict:
         raise RecipeError(f"{path}: extends {parent!r} makes a cycle")
     if not ppath.exists():
         raise RecipeError(f"{path}: extends {parent!r}: {ppath} not found")
-    return _merge(_with_parents(_read_yaml(ppath), ppath, seen + (ppath,)), _upgrade(data))
+    return _merge(_with_parents(_read_yaml(ppath), ppath, seen + (ppath,)), _upgrade(data, str(path)))
 
 
 def _read_yaml(path: Path) -> dict:
@@ -296,10 +296,10 @@ def _read_yaml(path: Path) -> dict:
         raise RecipeError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(data, dict):
         raise RecipeError(f"{path}: a recipe must be a mapping of sections, got {type(data).__name__}")
-    return _upgrade(data)
+    return _upgrade(data, str(path))
 
 
-def _upgrade(data: dict) -> dict:
+def _upgrade(data: dict, path: str = "") -> dict:
     """A recipe in the layout from before the ``domain:`` section (its name a string,
     the domain's keys spread over ``objects``, ``env``, ``eval``, ``planner`` and
     ``policy``): the domain's config class moves them (shipped checkpoints carry it)."""
@@ -313,7 +313,7 @@ def _upgrade(data: dict) -> dict:
     try:
         cls = domain_class(name).config_class
     except UnknownDomain as exc:
-        raise RecipeError(f"domain: {exc}") from None
+        raise RecipeError(f"{path + ': ' if path else ''}domain: {exc}") from None
     upgrade = getattr(cls, "from_legacy_recipe", None)
     data = upgrade(data) if upgrade is not None else data
     if not isinstance(data.get("domain"), dict):
@@ -327,7 +327,7 @@ def recipe_from_dict(data: dict, path: str, overrides: dict[str, str] | None = N
     from tamprl.domains import UnknownDomain, domain_class
 
     blame = _Where(path, overrides)
-    data = _upgrade(dict(data))
+    data = _upgrade(dict(data), path)
     from tamprl.domains import DEFAULT_DOMAIN
 
     section = dict(data.get("domain") or {"name": DEFAULT_DOMAIN})
