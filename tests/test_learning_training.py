@@ -3,6 +3,7 @@ them), the training step's sampler and batch mix, the weight average, a run that
 trains, resumes, evaluates, exports and is inspected, a run killed mid-round, the
 command line, and the offline tools that reuse a run's buffers."""
 
+import copy
 import json
 import os
 import signal
@@ -86,8 +87,9 @@ def _ramped_average(decay: float):
 
 def test_fit_updates_the_average_as_averaged_model_does(tmp_path, small_nets):
     """The trainer's WeightAverage (tensor lists built once, one fused lerp) against
-    torch's AveragedModel updating itself with the same ramped decay; the shipped
-    weights are the average, not a copy of the iterate."""
+    torch's AveragedModel updating itself with the same ramped decay (one built here,
+    and a copy of the trainer's own); the shipped weights are the average, not a copy
+    of the iterate."""
     from torch.optim.swa_utils import AveragedModel
 
     from tamprl.training.ema import WeightAverage
@@ -96,16 +98,19 @@ def test_fit_updates_the_average_as_averaged_model_does(tmp_path, small_nets):
     trainer = ImitationTrainer(recipe, tmp_path / "run", progress=False, verbose=False)
     assert isinstance(trainer.ema, WeightAverage) and trainer.eval_policy is trainer.ema.module
     reference = AveragedModel(trainer.policy, multi_avg_fn=_ramped_average(0.99))
+    own = copy.deepcopy(trainer.ema.averaged)  # the trainer's AveragedModel updating itself
     for _ in range(30):
         with torch.no_grad():
             for p in trainer.policy.parameters():
                 p.add_(torch.randn_like(p) * 0.1)
         trainer.ema.update()
         reference.update_parameters(trainer.policy)
-    assert int(trainer.ema.averaged.n_averaged) == int(reference.n_averaged) == 30
-    ours, theirs = trainer.ema.state_dict(), reference.state_dict()
-    assert set(ours) == set(theirs)
-    assert all(torch.equal(ours[k], theirs[k]) for k in theirs)
+        own.update_parameters(trainer.policy)
+    assert int(trainer.ema.averaged.n_averaged) == int(reference.n_averaged) == int(own.n_averaged) == 30
+    ours = trainer.ema.state_dict()
+    for theirs in (reference.state_dict(), own.state_dict()):
+        assert set(ours) == set(theirs)
+        assert all(torch.equal(ours[k], theirs[k]) for k in theirs)
     name, param = next(iter(trainer.policy.named_parameters()))
     assert not torch.equal(ours["module." + name], param)  # an average, not a copy
     assert torch.equal(trainer.eval_policy.state_dict()[name], ours["module." + name])
