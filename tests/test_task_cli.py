@@ -51,8 +51,10 @@ def test_malformed_exit_2(tmp_path):
     d2, p2 = _write(tmp_path, "bad2", SOLVABLE["bw5-s0"])
     with open(p2, "w") as f:
         f.write(SOLVABLE["bw5-s0"][1].replace("(:init ", "(:init (on b0 nothere) "))
-    r = _cli(d2, p2, "--planner", "fast-downward")
-    assert r.returncode == 2 and p2 in r.stderr and "undeclared object" in r.stderr
+    r = _cli(d2, p2, "--planner", "fast-downward")  # Fast Downward's own parser refuses it
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert p2 in lines[0] and "input error" in lines[0] and "nothere" in lines[0], r.stderr
 
 
 def test_missing_file_and_unknown_planner_exit_2(tmp_path):
@@ -73,3 +75,34 @@ def test_in_process_entry_point(tmp_path, capsys):
     out = capsys.readouterr()
     check_plan(*SOLVABLE["gripper2-s0"], out.out.splitlines())
     assert task_plan_main([d, p, "--planner", "nope"]) == 2
+
+
+def test_fast_downward_reads_what_the_parser_refuses(tmp_path):
+    """A universally quantified goal: outside tamprl's fragment, inside Fast Downward's."""
+    dom, prob = SOLVABLE["bw5-s0"]
+    quantified = (dom.replace(":typing)", ":typing :universal-preconditions)"),
+                  prob.split("(:goal")[0] + "(:goal (forall (?b - block) (ontable ?b))))\n")
+    d, p = _write(tmp_path, "forall", quantified)
+    r = _cli(d, p)
+    assert r.returncode == 2 and "universal-preconditions" in r.stderr
+    r = _cli(d, p, "--planner", "fast-downward")
+    assert r.returncode == 0, r.stderr
+    blocks = [f"b{i}" for i in range(5)]
+    explicit = prob.split("(:goal")[0] + f"(:goal (and {' '.join(f'(ontable {b})' for b in blocks)})))\n"
+    check_plan(dom, explicit, r.stdout.splitlines())
+
+
+@pytest.mark.parametrize("n_objects", [2, 3])
+def test_default_tie_break_gives_short_pickplace_plans(tmp_path, n_objects):
+    """The 2D domain's own PDDL: 3 actions per object, as Fast Downward (with "first", FF
+    moved can0 to targ0 and then to its target: 9 actions for 2 objects)."""
+    from tamprl.domains.pickplace2d.symbolic import domain_pddl, problem_pddl
+
+    pair = (domain_pddl(n_objects), problem_pddl(n_objects, seed=0))
+    d, p = _write(tmp_path, "pp", pair)
+    r = _cli(d, p)
+    assert r.returncode == 0, r.stderr
+    plan = r.stdout.splitlines()
+    check_plan(*pair, plan)
+    assert len(plan) == 3 * n_objects
+    assert _cli(d, p, "--achievers", "cover").stdout.splitlines() == plan

@@ -64,12 +64,23 @@ def test_python_engine_matches_c(name, mode, achievers):
 
 @pytest.mark.parametrize("n_objects", [1, 2, 3, 4, 5])
 def test_pickplace_plans_have_no_detours(n_objects):
-    """One grasp, transfer and place per object: what a policy should imitate."""
+    """One grasp, transfer and place per object: what a policy should imitate. The default
+    planner gives them ("cover" achievers); "first" took detours."""
     from tamprl.domains.pickplace2d.symbolic import domain_pddl, problem_pddl
 
+    detours = 0
     for seed in range(4):
-        plan = FFPlanner(achievers="cover").plan(_task(domain_pddl(n_objects), problem_pddl(n_objects, seed=seed)))
+        task = _task(domain_pddl(n_objects), problem_pddl(n_objects, seed=seed))
+        plan = get_planner("ff").plan(task)
         assert len(plan.actions) == 3 * n_objects, plan.actions
+        assert plan == FFPlanner().plan(task) == FFPlanner(achievers="cover").plan(task)
+        detours += len(FFPlanner(achievers="first").plan(task)) > 3 * n_objects
+    assert n_objects == 1 or detours > 0
+
+
+def test_default_achiever_rule_is_cover():
+    assert FFPlanner().cover and get_planner("ff").cover
+    assert not FFPlanner(achievers="first").cover
 
 
 def test_unknown_achiever_rule():

@@ -10,12 +10,16 @@
  *
  * Interface (one function):
  *   plan(n_facts, pre_off, pre, neg_off, neg, add_off, add, del_off, del,
- *        init, goal_pos, goal_neg, mode)
+ *        init, goal_pos, goal_neg, mode, ehc_budget)
  *     all array arguments are buffers of C int (array('i')); *_off are CSR offsets
- *     (n_ops + 1 entries). mode: 0 = EHC then GBFS, 1 = GBFS only, 2 = EHC only.
- *   -> (status, [op indices], expanded, evaluated, search)
+ *     (n_ops + 1 entries). mode: 0 = EHC then GBFS, 1 = GBFS only, 2 = EHC only, plus 16
+ *     for the "cover" achiever tie-break. ehc_budget: the most states EHC may evaluate
+ *     before it gives up (< 0: no limit).
+ *   -> (status, [op indices], expanded, evaluated, search, ehc_evaluated, ehc_end)
  *     status 0 solved, 1 initial state relaxed dead end, 2 GBFS exhausted the space,
- *     3 EHC failed (mode 2), 4 out of memory; search 1 = EHC, 2 = GBFS.
+ *     3 EHC stuck (mode 2), 4 out of memory, 5 EHC out of budget (mode 2); search 1 = EHC,
+ *     2 = GBFS; ehc_evaluated: states evaluated by EHC; ehc_end: 0 EHC solved or did not
+ *     run, 3 stuck, 5 out of budget.
  * The GIL is released during the search.
  *
  * Per-state cost (h_FF): the relaxed planning graph is counter-based over precomputed
@@ -32,6 +36,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <limits.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -56,6 +61,8 @@ typedef struct {
     long evaluated, expanded;
     int *add4; /* adds padded to 4 per operator (with fact nf), or NULL */
     int cover; /* relaxed-plan achiever tie-break: 1 = most open goals covered, 0 = first */
+    int *rp0, nrp0; /* the relaxed plan's operators at layer 0 (GBFS's preferred operators) */
+    long ehc_limit; /* EHC gives up when t->evaluated reaches this */
 } Task;
 
 #define TEST(s, f) (((s)[(f) >> 6] >> ((f) & 63)) & 1)
@@ -102,7 +109,8 @@ static void sort_ints(int *a, int n) {
 
 /* h_FF of state s: >= 0, -1 for a relaxed dead end, -2 for a state pruned by added-goal
    deletion (via >= 0: the operator that led to s). If want_helpful, t->help[0..t->nhelp)
-   holds the helpful operators in index order. */
+   holds the helpful operators in index order. t->rp0[0..t->nrp0) holds the relaxed plan's
+   operators at layer 0 when h > 0. */
 /* Branch-free counter updates for the facts just reached: an operator is appended to
    ops_now (and given its level when that layer is processed) exactly when its last
    precondition is reached. Returns the new length of ops_now. */
@@ -202,6 +210,7 @@ static int hff(Task *t, const word *s, int want_helpful, int via) {
         for (int k = add_off[via]; k < add_off[via + 1]; k++)
             if (is_goal[add[k]]) via_goal[add[k]] = 1;
     int h = 0, pruned = 0;
+    t->nrp0 = 0;
     for (int i = m; i >= 1 && !pruned; i--) {
         int n = 0;
         for (int g = ghead[i]; g >= 0; g = gnext[g]) tmp[n++] = g;
@@ -234,6 +243,7 @@ static int hff(Task *t, const word *s, int want_helpful, int via) {
                 }
             }
             h++;
+            if (i == 1) t->rp0[t->nrp0++] = best;
             for (int k = t->pre_off[best]; k < t->pre_off[best + 1]; k++) {
                 int p = t->pre[k];
                 if (level[p] != 0 && mark[p] != i && !in_g[p]) {
@@ -403,7 +413,10 @@ static int iv_push(IVec *v, int x) {
 
 /* EHC from cur (h = hs, its helpful actions in t->help) to h = 0 for the current goals:
    breadth-first search over helpful actions for a state with strictly smaller h, repeated.
-   On success cur holds the final state. Returns 0 solved, 3 failed, 4 OOM. */
+   On success cur holds the final state. Returns 0 solved, 3 stuck (a breadth-first search
+   ran out of states), 4 OOM, 5 out of budget (t->evaluated reached t->ehc_limit: a plateau
+   too large to be worth searching, as on large blocksworld, where best-first search with
+   preferred operators is faster by orders of magnitude). */
 static int ehc(Task *t, word *cur, int hs, IVec *plan) {
     int W = t->W, no = t->no, rc = 4;
     StateSet ss;
@@ -434,6 +447,7 @@ static int ehc(Task *t, word *cur, int hs, IVec *plan) {
                 long v = ss_insert(&ss, succ, u, o);
                 if (v == -1) continue;
                 if (v == -2) goto done;
+                if (t->evaluated >= t->ehc_limit) { rc = 5; goto done; }
                 int hv = hff(t, succ, 1, o);
                 if (hv < 0) continue;
                 if (hv < hs) {
@@ -464,77 +478,118 @@ done:
     return rc;
 }
 
-typedef struct { int h; int seq; int idx; } HeapItem;
+/* An open list of (parent state, operator) entries of lazy GBFS: least h of the parent
+   first, then first inserted. */
+typedef struct { int h; int seq; int parent; int op; } Entry;
+typedef struct { Entry *a; long n, cap; } OpenList;
 
-static int heap_less(const HeapItem *a, const HeapItem *b) {
+static int entry_less(const Entry *a, const Entry *b) {
     return a->h < b->h || (a->h == b->h && a->seq < b->seq);
 }
 
-/* GBFS. Returns 0 solved, 2 exhausted, 4 OOM. */
-static int gbfs(Task *t, const word *init, int h0, IVec *plan) {
-    int W = t->W, rc = 4;
+static int open_push(OpenList *q, Entry e) {
+    if (q->n >= q->cap) {
+        long nc = q->cap ? q->cap * 2 : 1024;
+        Entry *p = realloc(q->a, sizeof(Entry) * nc);
+        if (!p) return -1;
+        q->a = p;
+        q->cap = nc;
+    }
+    long i = q->n++;
+    q->a[i] = e;
+    while (i > 0) { /* sift up */
+        long p = (i - 1) / 2;
+        if (!entry_less(&q->a[i], &q->a[p])) break;
+        Entry tmp = q->a[i]; q->a[i] = q->a[p]; q->a[p] = tmp;
+        i = p;
+    }
+    return 0;
+}
+
+static Entry open_pop(OpenList *q) {
+    Entry top = q->a[0];
+    q->a[0] = q->a[--q->n];
+    for (long i = 0;;) { /* sift down */
+        long l = 2 * i + 1, r = l + 1, s = i;
+        if (l < q->n && entry_less(&q->a[l], &q->a[s])) s = l;
+        if (r < q->n && entry_less(&q->a[r], &q->a[s])) s = r;
+        if (s == i) break;
+        Entry tmp = q->a[i]; q->a[i] = q->a[s]; q->a[s] = tmp;
+        i = s;
+    }
+    return top;
+}
+
+#define PREFERRED_BOOST 1000 /* as Fast Downward's lazy_greedy */
+
+/* Lazy greedy best-first search on h_FF with preferred operators, as Fast Downward's
+   lazy_greedy (lama-first without landmarks). Why this and not eager GBFS over all
+   successors: on 25-block blocksworld that needed ~1.5M evaluations where this needs
+   ~700. A state is generated and evaluated only when its (parent, operator) entry is
+   popped, and skipped if it was reached before; its successors enter the open lists with
+   its h. Two lists alternate, the less used first: every successor, and those reached by
+   a preferred operator (an operator of the relaxed plan applicable in the state); each
+   new lowest h makes the preferred list PREFERRED_BOOST pops cheaper. Complete: every
+   successor of every reached state is queued, and dead ends (h = inf) are safe to drop.
+   Returns 0 solved, 2 exhausted, 4 OOM. */
+static int gbfs(Task *t, const word *init, IVec *plan) {
+    int W = t->W, no = t->no, rc = 4;
     StateSet ss;
-    HeapItem *heap = NULL;
-    long hn = 0, hcap = 1024;
+    OpenList open[2] = {{0}, {0}}; /* 0: all successors, 1: via preferred operators */
+    long used[2] = {0, 0};
     IVec seg = {0};
     word *succ = malloc(sizeof(word) * W);
-    heap = malloc(sizeof(HeapItem) * hcap);
-    if (ss_init(&ss, W) || !succ || !heap) goto done;
-    if (ss_insert(&ss, init, -1, -1) < 0) goto done;
-    heap[hn++] = (HeapItem){h0, 0, 0};
-    int seq = 1;
-    while (hn > 0) {
-        HeapItem top = heap[0];
-        heap[0] = heap[--hn];
-        for (long i = 0;;) { /* sift down */
-            long l = 2 * i + 1, r = l + 1, s = i;
-            if (l < hn && heap_less(&heap[l], &heap[s])) s = l;
-            if (r < hn && heap_less(&heap[r], &heap[s])) s = r;
-            if (s == i) break;
-            HeapItem tmp = heap[i]; heap[i] = heap[s]; heap[s] = tmp;
-            i = s;
+    unsigned char *preferred = calloc(no + 1, 1);
+    if (ss_init(&ss, W) || !succ || !preferred) goto done;
+    int seq = 0, best_h = -1;
+    Entry e = {0, 0, -1, -1}; /* the initial state */
+    t->cover = 0; /* "first" achievers: see FFPlanner */
+    for (;;) {
+        long v;
+        if (e.parent < 0) {
+            v = ss_insert(&ss, init, -1, -1);
+        } else {
+            apply_op(t, ss.pool + (long)e.parent * W, e.op, succ);
+            v = ss_insert(&ss, succ, e.parent, e.op);
         }
-        int u = top.idx;
-        t->expanded++;
-        for (int o = 0; o < t->no; o++) {
-            if (!applicable(t, ss.pool + (long)u * W, o)) continue;
-            apply_op(t, ss.pool + (long)u * W, o, succ);
-            long v = ss_insert(&ss, succ, u, o);
-            if (v == -1) continue;
-            if (v == -2) goto done;
-            int hv = hff(t, succ, 0, -1);
-            if (hv < 0) continue;
-            if (hv == 0) {
+        if (v == -2) goto done;
+        if (v >= 0) {
+            const word *s = ss.pool + v * W;
+            int h = hff(t, s, 0, -1);
+            if (h == 0) {
                 for (long x = v; ss.parent[x] >= 0; x = ss.parent[x])
                     if (iv_push(&seg, ss.op[x])) goto done;
                 for (long i = seg.n - 1; i >= 0; i--) if (iv_push(plan, seg.a[i])) goto done;
                 rc = 0;
                 goto done;
             }
-            if (hn >= hcap) {
-                hcap *= 2;
-                HeapItem *nh = realloc(heap, sizeof(HeapItem) * hcap);
-                if (!nh) goto done;
-                heap = nh;
-            }
-            long i = hn++;
-            heap[i] = (HeapItem){hv, seq++, (int)v};
-            while (i > 0) { /* sift up */
-                long p = (i - 1) / 2;
-                if (!heap_less(&heap[i], &heap[p])) break;
-                HeapItem tmp = heap[i]; heap[i] = heap[p]; heap[p] = tmp;
-                i = p;
+            if (h > 0) {
+                t->expanded++;
+                if (best_h >= 0 && h < best_h) used[1] -= PREFERRED_BOOST;
+                if (best_h < 0 || h < best_h) best_h = h;
+                for (int i = 0; i < t->nrp0; i++) preferred[t->rp0[i]] = 1;
+                for (int o = 0; o < no; o++) {
+                    if (!applicable(t, s, o)) continue;
+                    Entry c = {h, seq++, (int)v, o};
+                    if (open_push(&open[0], c)) goto done;
+                    if (preferred[o] && open_push(&open[1], c)) goto done;
+                }
+                for (int i = 0; i < t->nrp0; i++) preferred[t->rp0[i]] = 0;
             }
         }
+        int q = -1;
+        for (int i = 0; i < 2; i++)
+            if (open[i].n > 0 && (q < 0 || used[i] < used[q])) q = i;
+        if (q < 0) break;
+        used[q]++;
+        e = open_pop(&open[q]);
     }
     rc = 2;
 done:
     ss_free(&ss);
-    free(heap); free(seg.a); free(succ);
+    free(open[0].a); free(open[1].a); free(seg.a); free(succ); free(preferred);
     return rc;
 }
-
-
 
 /* ---------------------------------------------------------------- goal agenda */
 
@@ -793,7 +848,8 @@ static void set_goals(Task *t, const int *goal, int ng, int ngn) {
     for (int i = 0; i < ng; i++) t->is_goal[goal[i]] = 1;
 }
 
-static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan, int *search) {
+static int run_search(Task *t, const int *init, int n_init, int mode, long ehc_budget, IVec *plan,
+                      int *search, long *ehc_evaluated, int *ehc_end) {
     int nf = t->nf, no = t->no, W = t->W;
     int rc = 4;
     word *s0 = calloc(W, sizeof(word));
@@ -809,6 +865,7 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
     t->via_goal = calloc(nf + 1, 1);
     t->hmark = calloc(no + 1, 1);
     t->help = malloc(sizeof(int) * (no + 1));
+    t->rp0 = malloc(sizeof(int) * (nf + 1));
     t->op_level = malloc(sizeof(int) * (no + 1));
     t->count = malloc(sizeof(int) * (no + 1));
     t->pre_cnt = malloc(sizeof(int) * (no + 1));
@@ -817,7 +874,7 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
     t->zero_pre = malloc(sizeof(int) * (no + 1));
     t->pre_of_off = t->pre_of = t->add_of_off = t->add_of = t->del_of_off = t->del_of = NULL;
     if (!s0 || !t->is_goal || !t->is_gneg || !t->level || !t->mark || !t->gnext || !t->ghead ||
-        !t->next || !t->tmp || !t->in_g || !t->via_goal || !t->hmark || !t->help ||
+        !t->next || !t->tmp || !t->in_g || !t->via_goal || !t->hmark || !t->help || !t->rp0 ||
         !t->op_level || !t->count || !t->pre_cnt || !t->diff || !t->ops_now || !t->zero_pre)
         goto done;
     if (build_index(nf, no, t->pre_off, t->pre, &t->pre_of_off, &t->pre_of)) goto done;
@@ -847,8 +904,12 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
     int h0 = hff(t, s0, 0, -1);
     if (h0 < 0) { rc = 1; goto done; }
     if (h0 == 0) { rc = 0; *search = 1; goto done; }
+    *ehc_evaluated = 0;
+    *ehc_end = 0;
     if (mode != 1) {
         *search = 1;
+        long ehc_start = t->evaluated;
+        t->ehc_limit = ehc_budget < 0 ? LONG_MAX : ehc_start + ehc_budget;
         /* EHC through the goal agenda: stage k pursues the goals of rank <= k-th rank */
         const int *full_goal = t->goal;
         int full_ng = t->ng, full_ngn = t->ngn;
@@ -883,16 +944,18 @@ static int run_search(Task *t, const int *init, int n_init, int mode, IVec *plan
         }
         set_goals(t, full_goal, full_ng, full_ngn);
         free(rank); free(sub); free(cur);
+        *ehc_evaluated = t->evaluated - ehc_start;
+        if (rc == 3 || rc == 5) *ehc_end = rc;
         if (rc == 0 || rc == 4 || mode == 2) goto done;
         plan->n = 0;
     }
     *search = 2;
-    rc = gbfs(t, s0, h0, plan);
+    rc = gbfs(t, s0, plan);
 done:
     free(s0);
     free(t->is_goal); free(t->is_gneg); free(t->level); free(t->mark); free(t->gnext);
     free(t->ghead); free(t->next); free(t->tmp); free(t->in_g); free(t->via_goal);
-    free(t->hmark); free(t->help); free(t->op_level); free(t->count); free(t->pre_cnt);
+    free(t->hmark); free(t->help); free(t->rp0); free(t->op_level); free(t->count); free(t->pre_cnt);
     free(t->diff); free(t->ops_now); free(t->zero_pre); free(t->add4);
     free(t->pre_of_off); free(t->pre_of); free(t->add_of_off); free(t->add_of);
     free(t->del_of_off); free(t->del_of);
@@ -912,10 +975,11 @@ static int check_buf(Py_buffer *b, const char *name, Py_ssize_t min_len) {
 
 static PyObject *py_plan(PyObject *self, PyObject *args) {
     int nf, mode;
+    long ehc_budget;
     Py_buffer b[11];
     memset(b, 0, sizeof(b));
-    if (!PyArg_ParseTuple(args, "iy*y*y*y*y*y*y*y*y*y*y*i", &nf, &b[0], &b[1], &b[2], &b[3],
-                          &b[4], &b[5], &b[6], &b[7], &b[8], &b[9], &b[10], &mode))
+    if (!PyArg_ParseTuple(args, "iy*y*y*y*y*y*y*y*y*y*y*il", &nf, &b[0], &b[1], &b[2], &b[3],
+                          &b[4], &b[5], &b[6], &b[7], &b[8], &b[9], &b[10], &mode, &ehc_budget))
         return NULL;
     int cover = (mode >> 4) & 1;
     mode &= 15;
@@ -957,16 +1021,19 @@ static PyObject *py_plan(PyObject *self, PyObject *args) {
             }
         }
     IVec plan = {0};
-    int search = 0, rc;
+    int search = 0, rc, ehc_end = 0;
+    long ehc_evaluated = 0;
     Py_BEGIN_ALLOW_THREADS
-    rc = run_search(&t, b[8].buf, (int)(b[8].len / sizeof(int)), mode, &plan, &search);
+    rc = run_search(&t, b[8].buf, (int)(b[8].len / sizeof(int)), mode, ehc_budget, &plan, &search,
+                    &ehc_evaluated, &ehc_end);
     Py_END_ALLOW_THREADS
     PyObject *lst = PyList_New(rc == 0 ? plan.n : 0);
     if (lst && rc == 0)
         for (long i = 0; i < plan.n; i++) PyList_SET_ITEM(lst, i, PyLong_FromLong(plan.a[i]));
     free(plan.a);
     if (!lst) goto out;
-    result = Py_BuildValue("(iNlli)", rc, lst, t.expanded, t.evaluated, search);
+    result = Py_BuildValue("(iNllili)", rc, lst, t.expanded, t.evaluated, search, ehc_evaluated,
+                           ehc_end);
 out:
     for (int i = 0; i < 11; i++)
         if (b[i].obj) PyBuffer_Release(&b[i]);

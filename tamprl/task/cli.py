@@ -4,6 +4,10 @@ stdout: one ``(action arg ...)`` per line. stderr: ``planning time: X ms`` (ff: 
 ground + search in process; fast-downward: the subprocess wall time). Exit status:
 0 solved, 3 proven unsolvable, 2 bad input (missing file, malformed PDDL, bad arguments),
 1 planner failure. Errors are one line on stderr, never a traceback.
+
+Fast Downward reads the files itself: tamprl's parser, which supports a STRIPS fragment,
+does not stand between it and PDDL that Fast Downward supports (conditional effects,
+quantifiers, ...).
 """
 
 from __future__ import annotations
@@ -30,8 +34,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("domain", help="domain PDDL file")
     p.add_argument("problem", help="problem PDDL file")
     p.add_argument("--planner", default="ff", help="ff (default) or fast-downward")
-    p.add_argument("--achievers", default="first", choices=("first", "cover"),
-                   help="FF relaxed-plan tie-break: first (FF as published) or cover (see FFPlanner)")
+    p.add_argument("--achievers", default=None, choices=("cover", "first"),
+                   help="FF relaxed-plan tie-break: cover (the default) or first (FF as published); "
+                        "see FFPlanner")
     return p
 
 
@@ -64,24 +69,23 @@ def _run(args) -> int:
     from .pddl_parser import PDDLError, parse_domain, parse_problem, _read
     from .planners import UnknownPlannerError, get_planner
 
+    options = {"achievers": args.achievers} if args.planner == "ff" and args.achievers else {}
     try:
-        planner = get_planner(args.planner, **({"achievers": args.achievers} if args.planner == "ff" else {}))
+        planner = get_planner(args.planner, **options)
     except UnknownPlannerError as e:
         _err(str(e))
         return EXIT_BAD_INPUT
     try:
+        # both backends: a missing or binary file is a one-line error naming it
         dtext = _read(args.domain)
         ptext = _read(args.problem)
         if isinstance(planner, FastDownwardPlanner):
-            # validate with our parser for a clear message; not part of the timed phase
-            dom = parse_domain(dtext, args.domain)
-            parse_problem(ptext, dom, args.problem)
             t0 = time.perf_counter()
             try:
-                result = planner.plan(dtext, ptext)
+                result = planner.plan_files(args.domain, args.problem)
             except FastDownwardError as e:
                 _err(str(e))
-                return EXIT_FAILURE
+                return EXIT_BAD_INPUT if e.input_error else EXIT_FAILURE
             elapsed = planner.last_wall_s or (time.perf_counter() - t0)
         else:
             t0 = time.perf_counter()

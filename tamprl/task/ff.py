@@ -14,10 +14,14 @@
   when B cannot be reached, relaxed and without deleting A, from the facts not known false
   once A is achieved; "known false" uses h^2 mutexes) and prunes states by added-goal
   deletion (the relaxed plan deletes a goal the last operator just achieved).
-* if EHC gets stuck, complete greedy best-first search on h_FF from the initial state
-  (all applicable operators, duplicate detection, dead ends with h = inf pruned, which is
-  safe because the relaxation over-approximates reachability). If it exhausts the
-  space the task is :class:`Unsolvable`.
+* EHC has a budget of evaluated states (unlike FF's, which never gives up: a plateau
+  search on 30- to 49-block blocksworld can run for minutes, see ``ehc_budget``).
+* if EHC gets stuck or runs out of budget, complete greedy best-first search on h_FF from
+  the initial state: lazy, with preferred operators (the relaxed plan's operators that
+  are applicable), as Fast Downward's ``lazy_greedy`` (see ``gbfs`` in _ffcore.c for why),
+  duplicate detection, dead ends with h = inf pruned, which is safe because the
+  relaxation over-approximates reachability. If it exhausts the space the task is
+  :class:`Unsolvable`.
 
 Everything is ordered by fact / operator index, so plans are deterministic.
 
@@ -54,7 +58,15 @@ HAVE_C_CORE = _ffcore is not None
 INF = float("inf")
 
 _SEARCH_NAMES = {1: "ehc", 2: "gbfs"}
+_EHC_ENDS = {0: "", 3: "stuck", 5: "budget"}
 MAX_AGENDA_GOALS = 256  # as in _ffcore.c: beyond this the agenda is one stage
+PREFERRED_BOOST = 1000  # as in _ffcore.c (Fast Downward's lazy_greedy default)
+# EHC's default budget, in operator visits: EHC may evaluate EHC_WORK // (number of
+# operators) states, since one h_FF evaluation costs about one visit per operator. 2e8 is
+# ~2 s of C core on an idle x86-64 core, whatever the size: EHC keeps its short plans
+# wherever it finishes within that, and larger plateaus go to best-first search, which
+# solves 49-block blocksworld in about a second (tools/bench_task_planner.py, the tail).
+EHC_WORK = 2 * 10**8
 
 
 class FFPlanner:
@@ -65,16 +77,26 @@ class FFPlanner:
     The environment variable ``TAMPRL_FF_ENGINE`` overrides "auto".
 
     ``achievers``: how relaxed-plan extraction breaks ties between achievers of equal
-    difficulty. "first" (default) takes the lowest index (FF as published). "cover"
-    takes the one adding the most other open goals of the layer: on the pick-place
-    domains it keeps a shared subgoal (an empty gripper) from being charged to a detour,
-    and FF's plans match Fast Downward's length (the TAMP loop uses it there); on
-    blocksworld it is slower (bw-20 median 47 ms vs 25 ms, see tools/bench_task_planner.py).
+    difficulty. "cover" (default) takes the one adding the most other open goals of the
+    layer, "first" the lowest index (FF as published). Why "cover": with "first" a shared
+    subgoal (an empty gripper) gets charged to a detour, and on the 2D pick-place domain
+    EHC then moves an object to a wrong target and back (9 actions for 2 objects, where
+    "cover" and Fast Downward take 6). Gripper, logistics and zenotravel plans are the
+    same; on blocksworld "cover" plans are ~9% longer (10 to 20 blocks) and EHC hands over
+    to best-first search more often from 25 blocks (tools/bench_task_planner.py). Best-first
+    search always takes "first": "cover" guides it badly on blocksworld (12x the
+    evaluations at 15 blocks, minutes at 30).
+
+    ``ehc_budget``: the most states EHC may evaluate before it hands over to best-first
+    search: "auto" (EHC_WORK // number of operators, about 2 s of search), an int, or None
+    (no limit: FF as published). ``Plan.stats`` says what EHC did: ``ehc_evaluated`` and ``ehc_end``
+    ("" when EHC solved the task, "stuck" or "budget" when best-first search took over).
     """
 
     name = "ff"
 
-    def __init__(self, engine: str = "auto", mode: str = "ehc+gbfs", achievers: str = "first"):
+    def __init__(self, engine: str = "auto", mode: str = "ehc+gbfs", achievers: str = "cover",
+                 ehc_budget: int | str | None = "auto"):
         if engine == "auto":
             engine = os.environ.get("TAMPRL_FF_ENGINE", "c" if HAVE_C_CORE else "python")
             if not HAVE_C_CORE and "TAMPRL_FF_ENGINE" not in os.environ:
@@ -94,15 +116,24 @@ class FFPlanner:
             raise ValueError(f"unknown FF mode {mode!r}")
         if achievers not in ("cover", "first"):
             raise ValueError(f"unknown achiever tie-break {achievers!r} (choose 'cover' or 'first')")
+        if not (ehc_budget in ("auto", None) or (type(ehc_budget) is int and ehc_budget >= 0)):
+            raise ValueError(f"ehc_budget must be 'auto', None or an int >= 0, not {ehc_budget!r}")
         self.engine = engine
         self.mode = mode
         self.cover = achievers == "cover"
+        self.ehc_budget = ehc_budget
+
+    def budget(self, task: GroundTask) -> int:
+        """The most states EHC may evaluate on ``task`` (-1: no limit)."""
+        if self.ehc_budget == "auto":
+            return EHC_WORK // max(1, len(task.operators))
+        return -1 if self.ehc_budget is None else self.ehc_budget
 
     def plan(self, task: GroundTask) -> Plan | Unsolvable:
         mode = {"ehc+gbfs": 0, "gbfs": 1, "ehc": 2}[self.mode]
         if self.engine == "c":
-            return _plan_c(task, mode | (16 if self.cover else 0))
-        return _PySearch(task, self.cover).run(mode)
+            return _plan_c(task, mode | (16 if self.cover else 0), self.budget(task))
+        return _PySearch(task, self.cover, self.budget(task)).run(mode)
 
 
 # --------------------------------------------------------------------------- C engine
@@ -118,7 +149,7 @@ def _csr(lists) -> tuple[array, array]:
     return off, idx
 
 
-def _plan_c(task: GroundTask, mode: int) -> Plan | Unsolvable:
+def _plan_c(task: GroundTask, mode: int, ehc_budget: int) -> Plan | Unsolvable:
     ops = task.operators
     cached = task.__dict__.get("_ff_csr")  # set by grounding.ground()
     if (cached is not None and len(cached[0]) == len(ops)
@@ -129,24 +160,28 @@ def _plan_c(task: GroundTask, mode: int) -> Plan | Unsolvable:
         no, ni = _csr([o.pre_neg for o in ops])
         ao, ai = _csr([o.add for o in ops])
         do, di = _csr([o.delete for o in ops])
-    status, plan, expanded, evaluated, search = _ffcore.plan(
+    status, plan, expanded, evaluated, search, ehc_evaluated, ehc_end = _ffcore.plan(
         len(task.facts), po, pi, no, ni, ao, ai, do, di,
         array("i", sorted(task.init)), array("i", sorted(task.goal_pos)),
-        array("i", sorted(task.goal_neg)), mode,
+        array("i", sorted(task.goal_neg)), mode, ehc_budget,
     )
-    return _result(task, status, plan, expanded, evaluated, search)
+    return _result(task, status, plan, expanded, evaluated, search, ehc_evaluated, ehc_end)
 
 
-def _result(task, status, plan, expanded, evaluated, search):
+def _result(task, status, plan, expanded, evaluated, search, ehc_evaluated=0, ehc_end=0):
     if status == 0:
         return Plan([task.operators[i].name for i in plan], expanded, evaluated,
-                    _SEARCH_NAMES.get(search, ""))
+                    _SEARCH_NAMES.get(search, ""),
+                    {"ehc_evaluated": ehc_evaluated, "ehc_end": _EHC_ENDS[ehc_end]})
     if status == 1:
         return Unsolvable("initial state is a dead end (goal relaxed-unreachable)")
     if status == 2:
         return Unsolvable(f"best-first search exhausted the state space ({expanded} states expanded)")
     if status == 3:
         return Unsolvable("enforced hill-climbing failed (no fallback requested; not a proof)")
+    if status == 5:
+        return Unsolvable(f"enforced hill-climbing gave up after {ehc_evaluated} evaluated states "
+                          "(its budget; no fallback requested; not a proof)")
     raise MemoryError("FF search ran out of memory")
 
 
@@ -156,8 +191,11 @@ def _result(task, status, plan, expanded, evaluated, search):
 class _PySearch:
     """The reference engine: same algorithm as _ffcore.c, states as Python int bitsets."""
 
-    def __init__(self, task: GroundTask, cover: bool = False):
+    def __init__(self, task: GroundTask, cover: bool, ehc_budget: int):
         self.cover = cover
+        self.ehc_budget = ehc_budget
+        self.ehc_limit = INF
+        self.rp0: list[int] = []
         self.nf = nf = len(task.facts)
         ops = task.operators
         self.no = len(ops)
@@ -200,7 +238,8 @@ class _PySearch:
 
     def h(self, s: int, want_helpful: bool, via: int = -1):
         """(h, helpful ops) with h = None for a relaxed dead end, or for a state pruned by
-        added-goal deletion (``via``: the operator that led to ``s``, in EHC only)."""
+        added-goal deletion (``via``: the operator that led to ``s``, in EHC only).
+        Leaves the relaxed plan's operators at layer 0 in ``self.rp0``."""
         self.evaluated += 1
         nf = self.nf
         level = [-1] * nf
@@ -255,6 +294,7 @@ class _PySearch:
                 G[level[g]].append(g)
         mark = [0] * nf
         h = 0
+        rp0 = self.rp0 = []
         for i in range(m, 0, -1):
             for g in sorted(G[i]):
                 if mark[g] == i or mark[g] == i + 1:
@@ -276,6 +316,8 @@ class _PySearch:
                     if best < 0 or diff[o] < best_d or c > best_c:
                         best, best_d, best_c = o, diff[o], c
                 h += 1
+                if i == 1:
+                    rp0.append(best)
                 for p in self.pre[best]:
                     if level[p] != 0 and mark[p] != i and not in_g[p]:
                         in_g[p] = True
@@ -313,23 +355,28 @@ class _PySearch:
             return _result(self.task, 1, [], 0, self.evaluated, 0)
         if h0 == 0:
             return _result(self.task, 0, [], 0, self.evaluated, 1)
+        ehc_evaluated = ehc_end = 0
         if mode != 1:
-            plan = self.ehc_agenda()
+            start = self.evaluated
+            self.ehc_limit = INF if self.ehc_budget < 0 else start + self.ehc_budget
+            plan, ehc_end = self.ehc_agenda()
+            ehc_evaluated = self.evaluated - start
             if plan is not None:
-                return _result(self.task, 0, plan, self.expanded, self.evaluated, 1)
+                return _result(self.task, 0, plan, self.expanded, self.evaluated, 1, ehc_evaluated)
             if mode == 2:
-                return _result(self.task, 3, [], self.expanded, self.evaluated, 1)
-        return self.gbfs(h0)
+                return _result(self.task, ehc_end, [], self.expanded, self.evaluated, 1, ehc_evaluated, ehc_end)
+        return self.gbfs(ehc_evaluated, ehc_end)
 
     def ehc_agenda(self):
-        """EHC through the goal agenda; None when EHC gets stuck."""
+        """EHC through the goal agenda: (plan, 0), or (None, 3) when EHC gets stuck, (None, 5)
+        when it runs out of budget."""
         full_goal, full_gneg = self.goal, self.gneg
         ng = len(full_goal)
         rank = self.goal_agenda() if ng <= MAX_AGENDA_GOALS else [0] * ng
         cur = self.init
         plan: list[int] = []
         r = -1
-        ok = True
+        end = 0
         while True:
             later = [x for x in rank if x > r]
             nr = min(later) if later else -1
@@ -343,19 +390,19 @@ class _PySearch:
                 last = not more
             hs, helpful = self.h(cur, True)
             if hs is None:
-                ok = False
+                end = 3
             elif hs > 0:
                 res = self.ehc(cur, hs, helpful)
-                if res is None:
-                    ok = False
+                if isinstance(res, int):
+                    end = res
                 else:
                     cur, seg = res
                     plan.extend(seg)
-            if not ok or last:
+            if end or last:
                 break
             r = nr
         self.set_goals(full_goal, full_gneg)
-        return plan if ok else None
+        return (None, end) if end else (plan, 0)
 
     def goal_agenda(self) -> list[int]:
         """Same orderings as goal_agenda() in _ffcore.c (see there for the definition)."""
@@ -431,7 +478,8 @@ class _PySearch:
         return bool(reached >> b & 1)
 
     def ehc(self, s: int, hs: int, helpful: list[int]):
-        """EHC from s to h = 0 for the current goals: (final state, ops) or None."""
+        """EHC from s to h = 0 for the current goals: (final state, ops), or 3 when stuck,
+        5 when out of budget (as ehc() in _ffcore.c)."""
         plan: list[int] = []
         while hs > 0:
             parent = {s: None}
@@ -445,6 +493,8 @@ class _PySearch:
                     if v in parent:
                         continue
                     parent[v] = (u, o)
+                    if self.evaluated >= self.ehc_limit:
+                        return 5
                     hv, help_v = self.h(v, True, o)
                     if hv is None:
                         continue
@@ -453,7 +503,7 @@ class _PySearch:
                         break
                     queue.append((v, help_v))
             if found is None:
-                return None
+                return 3
             v, hs, helpful = found
             seg = []
             x = v
@@ -464,32 +514,59 @@ class _PySearch:
             s = v
         return s, plan
 
-    def gbfs(self, h0: int):
-        parent: dict[int, tuple[int, int] | None] = {self.init: None}
-        heap = [(h0, 0, self.init)]
-        seq = 1
-        while heap:
-            _, _, u = heapq.heappop(heap)
-            self.expanded += 1
-            for o in self.applicable(u):
+    def gbfs(self, ehc_evaluated: int, ehc_end: int):
+        """Lazy GBFS with preferred operators, as gbfs() in _ffcore.c (see there)."""
+        self.cover = False  # "first" achievers: see FFPlanner
+        parent: dict[int, tuple[int, int] | None] = {}
+        open_lists: list[list] = [[], []]  # all successors; via preferred operators
+        used = [0, 0]
+        seq = 0
+        best_h = None
+        entry = None  # (h, seq, parent state, operator); None: the initial state
+        while True:
+            if entry is None:
+                v = self.init
+                parent[v] = None
+            else:
+                u, o = entry[2], entry[3]
                 v = self.apply(u, o)
                 if v in parent:
-                    continue
-                parent[v] = (u, o)
-                hv, _ = self.h(v, False)
-                if hv is None:
-                    continue
-                if hv == 0:
+                    v = None
+                else:
+                    parent[v] = (u, o)
+            if v is not None:
+                h, _ = self.h(v, False)
+                if h == 0:
                     plan = []
                     x = v
                     while parent[x] is not None:
                         x, op = parent[x]
                         plan.append(op)
                     plan.reverse()
-                    return _result(self.task, 0, plan, self.expanded, self.evaluated, 2)
-                heapq.heappush(heap, (hv, seq, v))
-                seq += 1
-        return _result(self.task, 2, [], self.expanded, self.evaluated, 2)
+                    return _result(self.task, 0, plan, self.expanded, self.evaluated, 2,
+                                   ehc_evaluated, ehc_end)
+                if h is not None:
+                    self.expanded += 1
+                    if best_h is not None and h < best_h:
+                        used[1] -= PREFERRED_BOOST
+                    if best_h is None or h < best_h:
+                        best_h = h
+                    preferred = set(self.rp0)
+                    for o in self.applicable(v):
+                        item = (h, seq, v, o)
+                        seq += 1
+                        heapq.heappush(open_lists[0], item)
+                        if o in preferred:
+                            heapq.heappush(open_lists[1], item)
+            q = -1
+            for i in (0, 1):
+                if open_lists[i] and (q < 0 or used[i] < used[q]):
+                    q = i
+            if q < 0:
+                return _result(self.task, 2, [], self.expanded, self.evaluated, 2,
+                               ehc_evaluated, ehc_end)
+            used[q] += 1
+            entry = heapq.heappop(open_lists[q])
 
 
 def _mask(facts) -> int:

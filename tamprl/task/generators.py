@@ -1,10 +1,11 @@
-"""Seeded generators of PDDL benchmark text: blocksworld, gripper, logistics, unsolvable.
+"""Seeded generators of PDDL benchmark text: blocksworld, gripper, logistics, zenotravel,
+unsolvable.
 
 Each generator returns ``(domain_text, problem_text)``. The same arguments always give the
 same text (``random.Random(seed)``), so tests and benchmarks are reproducible. The domains
 exercise the parts of the PDDL fragment the task planner supports: typing with a type
-hierarchy (logistics), domain constants and negative preconditions (gripper), equality
-(logistics, gripper), plain STRIPS (blocksworld).
+hierarchy (logistics), ``either`` types (zenotravel), domain constants and negative
+preconditions (gripper), equality (logistics, gripper), plain STRIPS (blocksworld).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ __all__ = [
     "logistics",
     "unsolvable_blocksworld",
     "unsolvable_gripper",
+    "zenotravel",
 ]
 
 BLOCKSWORLD_DOMAIN = """\
@@ -247,3 +249,62 @@ def logistics(
         f"  (:goal (and {' '.join(goal)})))\n"
     )
     return LOGISTICS_DOMAIN, problem
+
+
+ZENOTRAVEL_DOMAIN = """\
+; zenotravel, STRIPS version of IPC 2002: people and aircraft share (at ?x - (either ...))
+(define (domain zenotravel)
+  (:requirements :typing)
+  (:types aircraft person city flevel - object)
+  (:predicates (at ?x - (either person aircraft) ?c - city)
+               (in ?p - person ?a - aircraft)
+               (fuel-level ?a - aircraft ?l - flevel)
+               (next ?l1 ?l2 - flevel))
+  (:action board
+    :parameters (?p - person ?a - aircraft ?c - city)
+    :precondition (and (at ?p ?c) (at ?a ?c))
+    :effect (and (not (at ?p ?c)) (in ?p ?a)))
+  (:action debark
+    :parameters (?p - person ?a - aircraft ?c - city)
+    :precondition (and (in ?p ?a) (at ?a ?c))
+    :effect (and (not (in ?p ?a)) (at ?p ?c)))
+  (:action fly
+    :parameters (?a - aircraft ?c1 ?c2 - city ?l1 ?l2 - flevel)
+    :precondition (and (at ?a ?c1) (fuel-level ?a ?l1) (next ?l2 ?l1))
+    :effect (and (not (at ?a ?c1)) (at ?a ?c2) (not (fuel-level ?a ?l1)) (fuel-level ?a ?l2)))
+  (:action zoom
+    :parameters (?a - aircraft ?c1 ?c2 - city ?l1 ?l2 ?l3 - flevel)
+    :precondition (and (at ?a ?c1) (fuel-level ?a ?l1) (next ?l2 ?l1) (next ?l3 ?l2))
+    :effect (and (not (at ?a ?c1)) (at ?a ?c2) (not (fuel-level ?a ?l1)) (fuel-level ?a ?l3)))
+  (:action refuel
+    :parameters (?a - aircraft ?c - city ?l ?l1 - flevel)
+    :precondition (and (fuel-level ?a ?l) (next ?l ?l1) (at ?a ?c))
+    :effect (and (fuel-level ?a ?l1) (not (fuel-level ?a ?l)))))
+"""
+
+
+def zenotravel(n_cities: int = 3, n_planes: int = 1, n_people: int = 3, seed: int = 0) -> tuple[str, str]:
+    """People and aircraft start in random cities; people (and the first aircraft) must end
+    in random cities. Fuel levels fl0..fl6, as in the IPC problems."""
+    rng = random.Random(f"zeno-{n_cities}-{n_planes}-{n_people}-{seed}")
+    cities = [f"city{i}" for i in range(n_cities)]
+    planes = [f"plane{i}" for i in range(n_planes)]
+    people = [f"person{i}" for i in range(n_people)]
+    levels = [f"fl{i}" for i in range(7)]
+    init = [f"(next {a} {b})" for a, b in zip(levels, levels[1:])]
+    for a in planes:
+        init += [f"(at {a} {rng.choice(cities)})", f"(fuel-level {a} {rng.choice(levels)})"]
+    goal = []
+    for p in people:
+        init.append(f"(at {p} {rng.choice(cities)})")
+        goal.append(f"(at {p} {rng.choice(cities)})")
+    if planes:
+        goal.append(f"(at {planes[0]} {rng.choice(cities)})")
+    problem = (
+        f"(define (problem zenotravel-{n_cities}-{n_planes}-{n_people}-{seed})\n  (:domain zenotravel)\n"
+        f"  (:objects {' '.join(planes)} - aircraft {' '.join(people)} - person "
+        f"{' '.join(cities)} - city {' '.join(levels)} - flevel)\n"
+        f"  (:init {' '.join(init)})\n"
+        f"  (:goal (and {' '.join(goal)})))\n"
+    )
+    return ZENOTRAVEL_DOMAIN, problem

@@ -7,7 +7,8 @@ Three kinds of pruning keep the grounded task small:
   bound, and parameters are bound in an order that lets them be checked as early as
   possible. A parameter constrained by a static atom whose other arguments are already
   bound draws its candidates from an index of the static facts instead of from its type.
-* types: a parameter of type ``t`` ranges over the objects of ``t`` and its subtypes.
+* types: a parameter of type ``t`` ranges over the objects of ``t`` and its subtypes (of
+  any member, for ``(either t1 t2 ...)``).
 * relaxed reachability: operators whose preconditions cannot all become true under the
   delete relaxation (negative preconditions ignored), and facts only they add, are dropped.
 
@@ -24,7 +25,7 @@ from itertools import accumulate, chain
 from operator import attrgetter
 
 from .grounded import GroundOperator, GroundTask
-from .pddl_parser import Atom, Domain, Problem
+from .pddl_parser import Atom, Domain, Problem, TypeName, type_members
 
 try:  # the C core of the FF planner also does the integer part of grounding
     from . import _ffcore  # type: ignore[attr-defined]
@@ -305,11 +306,11 @@ def _ground(domain: Domain, problem: Problem, stats: GroundingStats | None) -> G
     subtypes = domain.subtypes()
     _by_type: dict[str, list[str]] = {}
 
-    def objs_of_type(t: str) -> list[str]:
+    def objs_of_type(t: TypeName) -> list[str]:
         r = _by_type.get(t)
         if r is None:
-            sub = subtypes.get(t, frozenset((t,)))
-            r = [o for o, ot in objects.items() if ot in sub]
+            sub = set().union(*(subtypes.get(m, (m,)) for m in type_members(t)))
+            r = [o for o, ot in objects.items() if not sub.isdisjoint(type_members(ot))]
             _by_type[t] = r
         return r
 

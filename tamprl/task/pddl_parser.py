@@ -6,9 +6,10 @@ problem here, while the CLI budget for parse + ground + search is 20 ms. This re
 regex tokenizer plus a stack-based s-expression builder and takes well under a millisecond
 on the benchmark files.
 
-Supported: ``:strips``, ``:typing`` (type hierarchies, no ``either``),
-``:negative-preconditions``, ``:equality`` (``(= ?a ?b)`` and ``(not (= ?a ?b))`` in
-preconditions), domain constants, problem objects, positive and negative goal literals.
+Supported: ``:strips``, ``:typing`` (type hierarchies, and ``(either t1 t2 ...)`` types of
+parameters, predicate arguments, constants and objects), ``:negative-preconditions``,
+``:equality`` (``(= ?a ?b)`` and ``(not (= ?a ?b))`` in preconditions), domain constants,
+problem objects, positive and negative goal literals.
 Anything else (conditional effects, quantifiers, disjunctions, numeric fluents, ...)
 raises :class:`PDDLError` naming the file and, where known, the line.
 """
@@ -22,6 +23,7 @@ from pathlib import Path
 __all__ = [
     "Action",
     "Atom",
+    "TypeName",
     "Domain",
     "PDDLError",
     "Problem",
@@ -29,9 +31,19 @@ __all__ = [
     "parse_domain_file",
     "parse_problem",
     "parse_problem_file",
+    "type_members",
 ]
 
 Atom = tuple[str, tuple[str, ...]]  # ("on", ("a", "b")); args are objects or ?variables
+# A declared type ("block"), or the members of an (either t1 t2 ...) type: ("city", "airport").
+# A parameter of an either type takes the objects of any member (and of its subtypes); an
+# object declared with one belongs to every member, as in the `pddl` package.
+TypeName = str | tuple[str, ...]
+
+
+def type_members(t: TypeName) -> tuple[str, ...]:
+    """The declared types a type stands for: itself, or the members of an either type."""
+    return t if isinstance(t, tuple) else (t,)
 
 SUPPORTED_REQUIREMENTS = frozenset(
     {":strips", ":typing", ":negative-preconditions", ":equality"}
@@ -52,7 +64,7 @@ class PDDLError(Exception):
 @dataclass(frozen=True)
 class Action:
     name: str
-    parameters: tuple[tuple[str, str], ...]  # (("?x", "block"), ...)
+    parameters: tuple[tuple[str, TypeName], ...]  # (("?x", "block"), ...)
     pre_pos: tuple[Atom, ...]
     pre_neg: tuple[Atom, ...]
     pre_eq: tuple[tuple[str, str], ...]  # (= a b) terms
@@ -66,8 +78,8 @@ class Domain:
     name: str
     requirements: frozenset[str]
     types: dict[str, str | None]  # type -> parent (None for "object")
-    constants: dict[str, str]  # name -> type
-    predicates: dict[str, tuple[str, ...]]  # name -> parameter types
+    constants: dict[str, TypeName]  # name -> type
+    predicates: dict[str, tuple[TypeName, ...]]  # name -> parameter types
     actions: list[Action]
     path: str = "<domain>"
 
@@ -88,7 +100,7 @@ class Domain:
 class Problem:
     name: str
     domain_name: str
-    objects: dict[str, str]  # name -> type (problem objects only, not domain constants)
+    objects: dict[str, TypeName]  # name -> type (problem objects only, not domain constants)
     init: frozenset[Atom]
     goal_pos: tuple[Atom, ...]
     goal_neg: tuple[Atom, ...]
@@ -168,27 +180,22 @@ class _Reader:
             sections.append(sec)
         return name, sections
 
-    def typed_list(self, items: list, node: _L, what: str) -> list[tuple[str, str]]:
-        """``a b - t c`` -> [(a, t), (b, t), (c, object)]."""
-        out: list[tuple[str, str]] = []
+    def typed_list(self, items: list, node: _L, what: str) -> list[tuple[str, TypeName]]:
+        """``a b - t c - (either u v) d`` -> [(a, t), (b, t), (c, (u, v)), (d, object)]."""
+        out: list[tuple[str, TypeName]] = []
         pending: list[str] = []
         i = 0
         n = len(items)
         while i < n:
             tok = items[i]
             if not isinstance(tok, str):
-                if isinstance(tok, _L) and tok and tok[0] == "either":
-                    raise self.error("'either' types are not supported", tok)
                 raise self.error(f"unexpected list in {what}", tok)
             if tok == "-":
-                if i + 1 >= n or not isinstance(items[i + 1], str):
-                    t = items[i + 1] if i + 1 < n else None
-                    if isinstance(t, _L) and t and t[0] == "either":
-                        raise self.error("'either' types are not supported", t)
+                if i + 1 >= n:
                     raise self.error(f"'-' without a type name in {what}", node)
                 if not pending:
                     raise self.error(f"'-' without names before it in {what}", node)
-                typ = items[i + 1]
+                typ = self.type_name(items[i + 1], node, what)
                 out.extend((p, typ) for p in pending)
                 pending = []
                 i += 2
@@ -197,6 +204,17 @@ class _Reader:
             i += 1
         out.extend((p, "object") for p in pending)
         return out
+
+    def type_name(self, t, node: _L, what: str) -> TypeName:
+        if isinstance(t, str):
+            return t
+        if not (t and t[0] == "either"):
+            raise self.error(f"'-' without a type name in {what}", node)
+        members = t[1:]
+        if not members or not all(isinstance(m, str) for m in members):
+            raise self.error(f"(either ...) takes one or more type names, in {what}", t)
+        members = tuple(dict.fromkeys(members))  # duplicates dropped, order kept
+        return members[0] if len(members) == 1 else members
 
     def requirements(self, sec: _L) -> frozenset[str]:
         reqs = []
@@ -247,6 +265,8 @@ class _DomainReader(_Reader):
                 reqs = self.requirements(sec)
             elif key == ":types":
                 for t, parent in self.typed_list(sec[1:], sec, ":types"):
+                    if isinstance(parent, tuple):
+                        raise self.error(f"type {t}: an (either ...) supertype is not supported", sec)
                     if t == "object":
                         continue
                     types[t] = parent
@@ -280,9 +300,10 @@ class _DomainReader(_Reader):
             raise self.error("duplicate action name", top)
         return Domain(name, reqs, types, constants, predicates, actions, self.path)
 
-    def _check_type(self, t: str, types: dict, node) -> None:
-        if t not in types:
-            raise self.error(f"undeclared type {t!r}", node)
+    def _check_type(self, t: TypeName, types: dict, node) -> None:
+        for m in type_members(t):
+            if m not in types:
+                raise self.error(f"undeclared type {m!r}", node)
 
     def action(self, sec: _L) -> Action:
         if len(sec) < 2 or not isinstance(sec[1], str):
@@ -416,8 +437,9 @@ class _ProblemReader(_Reader):
                 reqs = self.requirements(sec)
             elif key == ":objects":
                 for o, t in self.typed_list(sec[1:], sec, ":objects"):
-                    if dom is not None and t not in dom.types:
-                        raise self.error(f"object {o}: undeclared type {t!r}", sec)
+                    for m in type_members(t) if dom is not None else ():
+                        if m not in dom.types:
+                            raise self.error(f"object {o}: undeclared type {m!r}", sec)
                     objects[o] = t
             elif key == ":init":
                 init_node = sec
