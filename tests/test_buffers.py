@@ -193,6 +193,7 @@ def test_inspect_names_abstract_actions_from_the_saved_vocabulary(tmp_path):
     assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
+@pytest.mark.slow
 def test_tamprl_inspect_prints_the_summary_alone_on_stdout_and_exits_2_on_a_damaged_buffer(tmp_path):
     for name in ("good", "damaged"):
         B.save_buffer(filled(100, 37), tmp_path / name)

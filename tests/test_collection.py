@@ -1,5 +1,6 @@
 """Expert supervision through TorchRL collectors, in this process and in workers."""
 
+import pytest
 import torch
 
 from tamprl.data import buffers as B
@@ -18,6 +19,7 @@ def _collect(workers: int, episodes: int = 3, seed: int = 4):
     return first, second, task, motion
 
 
+@pytest.mark.slow
 def test_multiprocess_collection_fills_both_buffers():
     first, second, task, motion = _collect(workers=2)
     assert first.episodes >= 3 and second.episodes >= 1

@@ -1,5 +1,6 @@
 """tools/results_2d.py --reuse: a new checkpoint costs its own episodes, not the table's."""
 
+import pytest
 import json
 import shutil
 import subprocess
@@ -15,6 +16,8 @@ def _table(out: Path, *checkpoints: str) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True)
 
 
+@pytest.mark.slow
+@pytest.mark.results
 def test_reuse_keeps_unchanged_cells_and_drops_changed_checkpoints(tmp_path):
     mine = tmp_path / "nofeedback.pt"
     shutil.copy(ROOT / "assets/checkpoints/pickplace2d/1obj-nofeedback.pt", mine)
@@ -41,6 +44,7 @@ def test_reuse_keeps_unchanged_cells_and_drops_changed_checkpoints(tmp_path):
     assert sorted(r["label"] for r in json.loads(out.with_suffix(".json").read_text())) == ["mine", "tamp-feedback"]
 
 
+@pytest.mark.slow
 def test_plot_runs_reads_run_dirs_histories_and_checkpoints(tmp_path):
     """A shipped checkpoint plots without its run directory; a bad path says what to give."""
     run = tmp_path / "run"
