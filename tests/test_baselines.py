@@ -6,8 +6,9 @@ import torch
 
 from tamprl.data import keys
 from tamprl.domains.pickplace2d.env import PickPlace2DEnv
-from tamprl.recipes import load_recipe
-from tamprl.train import evaluate, load_policy
+from tamprl.evaluation import evaluate
+from tamprl.recipes import domain_for_test, load_recipe
+from tamprl.training.checkpoints import load_policy
 
 
 def test_shaped_reward_pays_for_reaching_and_for_success():
@@ -26,6 +27,7 @@ def test_shaped_reward_pays_for_reaching_and_for_success():
     assert plain.step(td.set(keys.ACTION, torch.from_numpy(toward)))["next", "reward"].item() == 0.0
 
 
+@pytest.mark.slow
 def test_ppo_trains_checkpoints_and_resumes(tmp_path):
     from tamprl.baselines.ppo import PPOTrainer
 
@@ -39,7 +41,9 @@ def test_ppo_trains_checkpoints_and_resumes(tmp_path):
     assert np.isfinite(hist[-1]["loss_critic"])
     policy, rec = load_policy(tmp_path / "run" / "checkpoint.pt")  # what tamprl eval reads
     assert rec.train.algorithm == "ppo"
-    a, b = evaluate(policy, 1, 2, 5), evaluate(trainer.policy, 1, 2, 5)  # the same seeded rollouts
+    # the same weights on the same seeded problems, in one process: the same rollouts
+    domain = rec.make_domain()
+    a, b = evaluate(policy, domain, 2, rec.eval.seed + 5), evaluate(trainer.policy, domain, 2, rec.eval.seed + 5)
     assert (a.success_rate, a.distance_reduced) == (b.success_rate, b.distance_reduced)
     assert all(torch.equal(a, b) for a, b in zip(policy.state_dict().values(), trainer.policy.state_dict().values()))
     more = load_recipe("recipes/pickplace2d/1obj-ppo.yaml", overrides[1:] + ["train.rounds=3"])
@@ -47,26 +51,47 @@ def test_ppo_trains_checkpoints_and_resumes(tmp_path):
     assert again.round == 2 and len(again.run()) == 3
 
 
-@pytest.mark.parametrize("name,objects,seed,want_failed", [
-    ("1obj-ppo", 1, 2_000_003, [2_000_003]),  # 49.7% on 300 held out
-    ("2obj-ppo", 2, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
-    ("5obj-ppo", 5, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
-    ("1obj-flat", 1, 2_000_003, [2_000_003, 2_000_004]),  # 11.7% on 300
-    ("2obj-flat", 2, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
-    ("5obj-flat", 5, 2_000_000, [2_000_000, 2_000_001, 2_000_002]),  # 0.0% on 300
-])
-def test_shipped_baseline_checkpoints_evaluate(name, objects, seed, want_failed):
+# name, objects, first seed, episodes, success bounds (low, high) on those episodes, and
+# the least mean distance reduction (%): bounds far on the safe side of the 300-episode
+# figures of the README, given beside each, and of what was measured on these seeds
+# (these are chaotic rollouts: which seeded episode fails may differ between CPUs).
+# 5-object PPO removes 8.9% of the distance on 300 episodes, but a mean over 3 of them
+# ranged from 0.4% to 16% on seeds 2000000-2000014: too few episodes for a bound.
+SHIPPED_BASELINES = [
+    ("1obj-ppo", 1, 2_000_003, 12, (1 / 12, 1.0), 30.0),  # 49.7%, 88.9% on 300; 7 of 12 and 89% here
+    ("2obj-ppo", 2, 2_000_000, 3, (0.0, 1 / 3), 0.0),  # 0.0%, 26.7%; 3-episode means 12% to 45%
+    ("5obj-ppo", 5, 2_000_000, 3, (0.0, 1 / 3), None),  # 0.0%, 8.9%
+    ("1obj-flat", 1, 2_000_003, 12, (0.0, 0.5), None),  # 11.7%; 1 of 12 here
+    ("2obj-flat", 2, 2_000_000, 3, (0.0, 1 / 3), None),  # 0.0%
+    ("5obj-flat", 5, 2_000_000, 3, (0.0, 1 / 3), None),  # 0.0%
+]
+
+
+QUICK = ("2obj-flat",)  # about a second; the others take 3 to 12 s (PPO's actor steps through TensorDicts)
+
+
+@pytest.mark.results
+@pytest.mark.parametrize("name,objects,seed,episodes,success,min_reduced", [
+    pytest.param(*b, id=b[0], marks=() if b[0] in QUICK else pytest.mark.slow) for b in SHIPPED_BASELINES])
+def test_shipped_baseline_checkpoints_evaluate(name, objects, seed, episodes, success, min_reduced):
     """The shipped baselines of the 2D results table (README): PPO, and flat imitation
-    (one MLP from observation, LIDAR and goal to control). Seeded, 3 held-out problems
-    each: the failures are those of the held-out runs. Neither chooses abstract
-    actions, so ``on_failure`` gets no trace."""
+    (one MLP from observation, LIDAR and goal to control), on seeded held-out problems
+    under the standard test (full goals, the target row). Their success lies within
+    bounds well outside what the table's rates make likely; the reported rate is the
+    episodes ``on_failure`` did not see. Neither chooses abstract actions, so
+    ``on_failure`` gets no trace."""
     policy, recipe = load_policy(f"assets/checkpoints/pickplace2d/{name}.pt")
     ppo = name.endswith("ppo")
-    assert recipe.objects == objects and recipe.train.algorithm == ("ppo" if ppo else "imitation")
+    assert recipe.domain.objects == objects and recipe.train.algorithm == ("ppo" if ppo else "imitation")
     assert recipe.policy.kind == ("gaussian" if ppo else "flat")
     failed = []
-    res = evaluate(policy, objects, 3, seed=seed, on_failure=lambda trace, problem: failed.append((problem.seed, trace)))
-    assert failed == [(s, None) for s in want_failed]
-    assert abs(res.success_rate - (3 - len(want_failed)) / 3) < 1e-9
-    if ppo:  # the dense reward moves objects toward their targets, at 5 objects too
-        assert res.distance_reduced > 10
+    res = evaluate(policy, domain_for_test(recipe, {}), episodes, seed=seed,
+                   on_failure=lambda trace, problem: failed.append((problem.seed, trace)))
+    seeds = [s for s, _ in failed]
+    assert all(trace is None for _, trace in failed)
+    assert seeds == sorted(set(seeds)) and all(seed <= s < seed + episodes for s in seeds)
+    assert res.episodes == episodes and abs(res.success_rate - (episodes - len(failed)) / episodes) < 1e-9
+    assert success[0] - 1e-9 <= res.success_rate <= success[1] + 1e-9, res
+    assert np.isnan(res.mean_length) == (len(failed) == episodes)
+    if min_reduced is not None:  # PPO's dense reward moves the objects toward their targets
+        assert res.distance_reduced > min_reduced, res

@@ -10,9 +10,10 @@ import time
 import pytest
 import torch
 
+from conftest import domain_2d, make_recipe
 from tamprl.data import buffers as B
 from tamprl.nodes import MotionNode, PriorityQueue, TaskNode, TaskRequest, WeightStore
-from tamprl.recipes import Recipe, load_recipe
+from tamprl.recipes import load_recipe
 
 
 def test_priority_queue_order_and_bound():
@@ -24,10 +25,10 @@ def test_priority_queue_order_and_bound():
 
 
 def test_task_and_motion_nodes_fill_the_datasets():
-    recipe = Recipe(objects=2)
+    recipe = make_recipe(objects=2)
     q_task, q_motion = PriorityQueue(), PriorityQueue()
     task_rb, motion_rb = B.make_buffer(20_000), B.make_buffer(20_000)
-    task = TaskNode("pickplace2d", 2, q_task, q_motion, seed=0, sample_prob=0.0)
+    task = TaskNode(recipe.make_domain(), q_task, q_motion, seed=0, sample_prob=0.0)
     motion = MotionNode(recipe, q_task, q_motion, task_rb, motion_rb, seed=0)
     assert motion.step() == {"idle": 1}
     assert task.step() == {"planned": 1} and q_motion.size() == 1
@@ -50,8 +51,8 @@ def test_refinement_failure_goes_back_to_the_task_queue_with_fluents():
     world = World(np.array([0.0, -8.0, np.pi / 2]), np.array([c] + ring))
     problem = PickPlaceProblem(world, {"can0": "targ3"}, 0)
     q_task, q_motion = PriorityQueue(), PriorityQueue()
-    task = TaskNode("pickplace2d", 5, q_task, q_motion, seed=0, sample_prob=0.0)
-    motion = MotionNode(Recipe(objects=5), q_task, q_motion, B.make_buffer(10_000), B.make_buffer(10_000), seed=0)
+    task = TaskNode(domain_2d(objects=5), q_task, q_motion, seed=0, sample_prob=0.0)
+    motion = MotionNode(make_recipe(objects=5), q_task, q_motion, B.make_buffer(10_000), B.make_buffer(10_000), seed=0)
     q_task.push(0, TaskRequest(problem, world.copy()))
     task.step()
     assert q_motion.size() == 1 and motion.step() == {"failed": 1}
@@ -67,14 +68,14 @@ def test_refinement_failure_goes_back_to_the_task_queue_with_fluents():
 
 
 def test_motion_feedback_uses_the_published_weights():
-    from tamprl.train import load_policy
+    from tamprl.training.checkpoints import load_policy
 
     policy, recipe = load_policy("assets/checkpoints/pickplace2d/2obj-nofeedback.pt")
     weights = WeightStore()
     q_task, q_motion = PriorityQueue(), PriorityQueue()
     motion = MotionNode(recipe, q_task, q_motion, B.make_buffer(5000), B.make_buffer(5000), seed=1, weights=weights,
                         feedback=True, feedback_after=1)
-    TaskNode("pickplace2d", 2, q_task, q_motion, seed=1, sample_prob=0.0).step()
+    TaskNode(recipe.make_domain(), q_task, q_motion, seed=1, sample_prob=0.0).step()
     msg = q_motion.pop()
     q_motion.push(0, msg)
     assert motion._warm_start() is None  # nothing published yet: cold
@@ -83,21 +84,37 @@ def test_motion_feedback_uses_the_published_weights():
     assert out.get("refined") == 1 and motion.stats["warm_actions"] == motion.stats["actions"] == len(msg.plan)
 
 
+# Ray lowers its workers' priority to nice 15 (its worker_niceness). Beside any other
+# work at the default priority (a test suite on the same cores, a busy loop) the
+# actors then get a few percent of a core: the training actor took 3 minutes to start
+# beside two busy loops, and rounds of 0.4 to 1.6 minutes (wall time) delivered no
+# plan at all. The test runs keep Ray's workers at the driver's priority.
+TRAIN_ENV = {**os.environ, "RAY_worker_niceness": "0"}
+
+
+def _loaded(minutes: float) -> float:
+    """A round's wall-clock minutes scaled by how loaded the machine is (the 1-minute
+    load average per core, from 1 to 4 times): a round is wall time, the work in it CPU time."""
+    per_core = os.getloadavg()[0] / (os.cpu_count() or 1)
+    return round(minutes * min(max(per_core, 1.0), 4.0), 2)
+
+
 def _train(recipe, run, *extra, timeout=400):
     args = [sys.executable, "-m", "tamprl.cli", "train", recipe, "--out", str(run), "--quiet", *extra]
-    return subprocess.run(args, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=TRAIN_ENV)
 
 
+@pytest.mark.slow
 def test_inline_runtime_trains_and_resumes(tmp_path):
     run = tmp_path / "run"
-    over = ["train.rounds=1", "runtime.round_min=0.2", "eval.episodes=2"]
+    over = ["train.rounds=1", f"runtime.round_min={_loaded(0.2)}", "eval.episodes=2"]
     out = _train("recipes/pickplace2d/smoke-inline.yaml", run, *over)
     assert out.returncode == 0, out.stderr
     hist = json.loads((run / "history.json").read_text())
     assert hist[0]["refined_plans"] > 0 and hist[0]["motion_buffer"] == hist[0]["transitions"]
     assert hist[0]["weights_version"] >= 1
-    out = _train("recipes/pickplace2d/smoke-inline.yaml", run, "--resume", "train.rounds=2", "runtime.round_min=0.2",
-                 "eval.episodes=2")
+    out = _train("recipes/pickplace2d/smoke-inline.yaml", run, "--resume", "train.rounds=2",
+                 f"runtime.round_min={_loaded(0.2)}", "eval.episodes=2")
     assert out.returncode == 0, out.stderr
     hist = json.loads((run / "history.json").read_text())
     assert len(hist) == 2 and hist[1]["motion_buffer"] > hist[0]["motion_buffer"]
@@ -105,21 +122,51 @@ def test_inline_runtime_trains_and_resumes(tmp_path):
     assert out.returncode == 2 and "does not exist" in out.stderr
 
 
-@pytest.mark.parametrize("recipe", ["recipes/pickplace2d/smoke-inline.yaml", "recipes/pickplace2d/smoke-ray.yaml"])
+POLISH_BATCH = 32  # one refined 1-object plan holds a batch
+
+
+def _train_one_collecting_round(recipe, root, over, round_min: float, tries: int = 3):
+    """``tamprl train`` with one collecting round of ``round_min`` minutes, the round
+    doubled (in a fresh run directory) while it delivered less than a batch to polish on.
+
+    A round's clock is wall time, and Ray's actors start inside it: on a loaded machine
+    (2 cores, both busy) starting the task, motion and exploration actors took longer
+    than a 0.4-minute round, so the run delivered no plan and ``tamprl train`` exited 6
+    (no supervision); with a few rows short of a batch the polish is skipped. Neither
+    says anything about the polish, so the round is lengthened until it delivers what
+    the test is about; on an idle machine the first try does. Returns (run dir, result)."""
+    for attempt in range(tries):
+        run = root / f"run{attempt}"
+        minutes = min(round_min * 2 ** attempt, 3.0)
+        out = _train(recipe, run, *over, f"runtime.round_min={minutes:.2f}", timeout=300 + 120 * minutes)
+        if out.returncode == 6:  # nothing at all: the planners were still starting
+            assert "learned from no supervision" in out.stderr, out.stderr[-2000:]
+            continue
+        assert out.returncode == 0, out.stderr[-2000:]
+        last = json.loads((run / "history.json").read_text())[-1]
+        if last["polish_steps"] > 0:
+            return run, out
+        # skipped: fewer rows than a batch (and only then)
+        assert min(last["task_buffer"], last["motion_buffer"]) < POLISH_BATCH, last
+    pytest.fail(f"{recipe}: {tries} collecting rounds from {round_min} min up delivered less than a batch")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("recipe", [
+    "recipes/pickplace2d/smoke-inline.yaml",
+    pytest.param("recipes/pickplace2d/smoke-ray.yaml", marks=pytest.mark.ray),
+], ids=["smoke-inline", "smoke-ray"])
 def test_polish_trains_alone_at_the_end_and_keeps_the_policy_before(tmp_path, recipe):
     """train.polish_min: after the collecting rounds, training alone with decaying rates
     ends the run in one more row; nothing collected is lost, the learning rates are the
     recipe's again in the checkpoint, and a resume does not polish twice."""
-    from tamprl.train import BEFORE_POLISH, CHECKPOINT, load_policy
+    from tamprl.training.checkpoints import BEFORE_POLISH, CHECKPOINT, load_policy
 
     if "ray" in recipe:
         pytest.importorskip("ray")
-    run = tmp_path / "run"
-    # Ray's actors start inside the round: on a loaded machine 0.2 min can deliver no batch
-    over = ["train.rounds=1", f"runtime.round_min={0.4 if 'ray' in recipe else 0.2}", "eval.episodes=2",
-            "train.polish_min=0.1"]
-    out = _train(recipe, run, *over)
-    assert out.returncode == 0, out.stderr[-2000:]
+    over = ["train.rounds=1", "eval.episodes=2", "train.polish_min=0.1", f"train.batch_size={POLISH_BATCH}",
+            "train.time_budget_min=10"]
+    run, out = _train_one_collecting_round(recipe, tmp_path, over, _loaded(0.4 if "ray" in recipe else 0.2))
     hist = json.loads((run / "history.json").read_text())
     assert [r["round"] for r in hist] == [1, 2] and "polish_steps" not in hist[0]
     last = hist[-1]
@@ -153,6 +200,8 @@ def _age_s(pid: str) -> float:
     return float(out) if out else float("inf")
 
 
+@pytest.mark.slow
+@pytest.mark.ray
 @pytest.mark.parametrize("actor", ["MotionActor", "TrainingActor", "TrainingActor.end_round"])
 def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     """SIGKILL a motion actor, or the training actor that holds the buffers (while it
@@ -161,13 +210,14 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     pytest.importorskip("ray")
     run = tmp_path / "run"
     in_round = actor.endswith(".end_round")  # Ray titles the process after the method it runs
+    minutes = _loaded(0.3)  # a round; the budget leaves room for 3 and a resumed 4th
     args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/pickplace2d/smoke-ray.yaml", "--out", str(run), "--quiet",
-            "train.rounds=3", "runtime.round_min=0.3", f"eval.episodes={30 if in_round else 2}",
-            "runtime.motion_nodes=2"]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            "train.rounds=3", f"runtime.round_min={minutes}", f"eval.episodes={30 if in_round else 2}",
+            "runtime.motion_nodes=2", "train.time_budget_min=30"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=TRAIN_ENV)
     killed = False
     t_start = time.time()
-    deadline = time.time() + 240
+    deadline = time.time() + 120 + 3 * 60 * minutes
     seen = None
     while time.time() < deadline and proc.poll() is None and not killed:
         time.sleep(0.2 if in_round else 1.0)
@@ -185,7 +235,7 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
             killed = True
         except ProcessLookupError:
             pass
-    out, err = proc.communicate(timeout=400)
+    out, err = proc.communicate(timeout=300 + 4 * 60 * minutes)
     assert killed, f"no {actor} process found"
     assert proc.returncode == 0, err[-2000:]
     hist = json.loads((run / "history.json").read_text())
@@ -199,8 +249,9 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     if in_round:  # the round the kill cut short was evaluated and checkpointed again, once
         assert [r["round"] for r in hist] == [1, 2, 3]
     if actor == "MotionActor":  # a Ray run resumes: buffers reloaded, totals count on from the last round
-        out = _train("recipes/pickplace2d/smoke-ray.yaml", run, "--resume", "train.rounds=4", "runtime.round_min=1.0",
-                     "eval.episodes=2", "runtime.motion_nodes=2")
+        out = _train("recipes/pickplace2d/smoke-ray.yaml", run, "--resume", "train.rounds=4",
+                     f"runtime.round_min={_loaded(1.0)}", "eval.episodes=2", "runtime.motion_nodes=2",
+                     "train.time_budget_min=30", timeout=300 + 4 * 60 * _loaded(1.0))
         assert out.returncode == 0, out.stderr[-2000:]
         assert "resuming" in out.stderr
         more = json.loads((run / "history.json").read_text())
@@ -237,7 +288,7 @@ def test_recipes_extend_a_parent_and_override_section_by_section(tmp_path):
     from tamprl.recipes import RecipeError
 
     tamp = load_recipe("recipes/pickplace2d/2obj.yaml")
-    assert tamp.feedback.motion and tamp.feedback.task and tamp.objects == 2 and tamp.runtime.kind == "ray"
+    assert tamp.feedback.motion and tamp.feedback.task and tamp.domain.objects == 2 and tamp.runtime.kind == "ray"
     assert tamp.runtime.sample_prob == 0.5 and tamp.runtime.train_steps_per_plan == 30  # merged, not replaced
     assert not load_recipe("recipes/pickplace2d/2obj-nofeedback-nodes.yaml").feedback.motion
     (tmp_path / "a.yaml").write_text("extends: b.yaml\n")
