@@ -72,14 +72,13 @@ def test_round_line_flags_a_round_that_refined_nothing():
 
 
 @pytest.mark.slow
-def test_a_run_that_learned_nothing_exits_non_zero(tmp_path):
+def test_a_run_that_learned_nothing_exits_non_zero(capsys, tmp_path):
     """A node-runtime run whose budget ends before any plan is refined (a loaded machine,
     actors still starting) exits 6, not 0 with a success rate."""
-    out = subprocess.run([sys.executable, "-m", "tamprl.cli", "train", "recipes/pickplace2d/smoke-inline.yaml",
-                          "--out", str(tmp_path / "run"), "train.time_budget_min=0.0001"],
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode == 6, out.stderr[-2000:]
-    assert "no supervision" in out.stderr
+    rc, _, err = _cli(capsys, "train", "recipes/pickplace2d/smoke-inline.yaml", "--out", str(tmp_path / "run"),
+                      "--quiet", "train.time_budget_min=0.0001")
+    assert rc == 6, err[-2000:]
+    assert "no supervision" in err
 
 
 @pytest.fixture(scope="module")
