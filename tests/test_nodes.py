@@ -129,12 +129,13 @@ def _train_one_collecting_round(recipe, root, over, round_min: float, tries: int
     """``tamprl train`` with one collecting round of ``round_min`` minutes, the round
     doubled (in a fresh run directory) while it delivered less than a batch to polish on.
 
-    A round's clock is wall time, and Ray's actors start inside it: on a loaded machine
-    (2 cores, both busy) starting the task, motion and exploration actors took longer
-    than a 0.4-minute round, so the run delivered no plan and ``tamprl train`` exited 6
-    (no supervision); with a few rows short of a batch the polish is skipped. Neither
-    says anything about the polish, so the round is lengthened until it delivers what
-    the test is about; on an idle machine the first try does. Returns (run dir, result)."""
+    A round's clock is wall time, and Ray's actors start inside it: beside two busy
+    loops on 2 cores, even at the driver's priority (``TRAIN_ENV``), starting the task,
+    motion and exploration actors took all of a 0.4-minute round. A run that delivers
+    no plan exits 6 (no supervision); with fewer rows than a batch the polish is
+    skipped. Neither says anything about the polish, so the round (from a length scaled
+    by the load) is doubled until it delivers what the test is about; on an idle
+    machine the first try does. Returns (run dir, result)."""
     for attempt in range(tries):
         run = root / f"run{attempt}"
         minutes = min(round_min * 2 ** attempt, 3.0)
