@@ -240,6 +240,11 @@ def _start_ray(address: str, task_nodes: int, motion_nodes: int, explore_nodes: 
         ray.init(address=address, **kwargs)
     else:
         need = math.ceil(motion_nodes * MOTION_CPUS + task_nodes * TASK_CPUS + explore_nodes * EXPLORE_CPUS)
+        # Ray starts workers at nice 15; the run's rounds are wall-clock minutes, so on a
+        # shared machine its actors got a few percent of a core and rounds ended with no
+        # plan. The local instance's workers run at the driver's priority (a cluster's
+        # are set where it starts: RAY_worker_niceness=0 ray start ...).
+        os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(num_cpus=max(os.cpu_count() or 1, need), **kwargs)
 
 
