@@ -13,7 +13,7 @@ from pathlib import Path
 
 import yaml
 
-from tamprl.domains.base import DomainConfig, DomainConfigError
+from tamprl.domains import DomainConfig, DomainConfigError
 
 from tamprl.seeds import EVAL_SEED_START
 
