@@ -23,10 +23,10 @@ from pathlib import Path
 __all__ = [
     "Action",
     "Atom",
-    "TypeName",
     "Domain",
     "PDDLError",
     "Problem",
+    "TypeName",
     "parse_domain",
     "parse_domain_file",
     "parse_problem",
@@ -36,8 +36,9 @@ __all__ = [
 
 Atom = tuple[str, tuple[str, ...]]  # ("on", ("a", "b")); args are objects or ?variables
 # A declared type ("block"), or the members of an (either t1 t2 ...) type: ("city", "airport").
-# A parameter of an either type takes the objects of any member (and of its subtypes); an
-# object declared with one belongs to every member, as in the `pddl` package.
+# A parameter of an either type takes the objects of any member (and of its subtypes). An
+# object or constant declared with one belongs to every member (PDDL 1.2 allows the
+# syntax there; Fast Downward and the `pddl` package refuse it).
 TypeName = str | tuple[str, ...]
 
 
