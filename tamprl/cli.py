@@ -192,9 +192,11 @@ def _train_main(argv: list[str]) -> int:
     print(json.dumps({"run_dir": args.out, "rounds": len(history), **{k: last.get(k) for k in ("success_rate", "distance_reduced", "wall_s")}}))
     rows = trainer.supervision_rows if trainer is not None else sum(
         last.get(f"{n}_buffer", 0) for n in ("task", "motion", "explore_task", "explore_motion"))
-    if not rows:
-        print(f"tamprl train: {args.out} learned from no supervision (no plan was refined and executed); the "
-              "planners may still be starting or pending for CPUs: see the round lines above", file=sys.stderr)
+    if not rows or not history:
+        what = "learned from no supervision (no plan was refined and executed)" if not rows else \
+            "ended no round (nothing was evaluated or checkpointed)"
+        print(f"tamprl train: {args.out} {what}; the planners may still be starting or pending for CPUs, or "
+              "the time budget is too short: see the round lines above", file=sys.stderr)
         return EXIT_NO_SUPERVISION
     return EXIT_OK
 

@@ -78,7 +78,8 @@ def test_a_run_that_learned_nothing_exits_non_zero(capsys, tmp_path):
     rc, _, err = _cli(capsys, "train", "recipes/pickplace2d/smoke-inline.yaml", "--out", str(tmp_path / "run"),
                       "--quiet", "train.time_budget_min=0.0001")
     assert rc == 6, err[-2000:]
-    assert "no supervision" in err
+    # the first node steps may still refine a plan inside the budget: either way no round ended
+    assert "no supervision" in err or "ended no round" in err
 
 
 @pytest.fixture(scope="module")
