@@ -261,9 +261,6 @@ class Domain(ABC):
         done = bool(td["done"].any())
         return {k: td[k].numpy() for k in self.observation_keys}, bool(td[keys.SUCCESS].any()), done
 
-    def vocabulary_names(self) -> list[str]:
-        return list(self.vocabulary.schemas)
-
     @property
     def _spec_env(self):
         """An env built once for its specs."""

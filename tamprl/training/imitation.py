@@ -122,7 +122,7 @@ class ImitationTrainer:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         for name, buf in self.buffers.items():
             if len(buf):  # TorchRL cannot save a storage that never saw a row
-                B.save_buffer(buf, self.run_dir / "buffers" / name, vocabulary=self.domain.vocabulary_names())
+                B.save_buffer(buf, self.run_dir / "buffers" / name, vocabulary=list(self.domain.vocabulary.schemas))
         state = {
             "recipe": self.recipe.to_dict(),
             "policy": self.eval_policy.state_dict(),  # what load_policy / tamprl eval use
