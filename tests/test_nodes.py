@@ -16,6 +16,8 @@ from tamprl.nodes import MotionNode, PriorityQueue, TaskNode, TaskRequest, Weigh
 from tamprl.recipes import load_recipe
 
 
+SMOKE_CAPACITY = 50_000  # the smoke recipes' buffers.capacity
+
 def test_priority_queue_order_and_bound():
     q = PriorityQueue(maxsize=3)
     assert q.pop() is None
@@ -174,7 +176,8 @@ def test_polish_trains_alone_at_the_end_and_keeps_the_policy_before(tmp_path, re
     assert last["polish_steps"] > 0 and last["polish_steps"] % 100 == 0 and last["polish_s"] >= 6.0
     assert last["train_steps"] >= hist[0]["train_steps"] + last["polish_steps"]
     assert last["wall_s"] >= hist[0]["wall_s"] + last["polish_s"] - 1.0
-    assert len(B.load_buffer(run / "buffers" / "motion", 50_000)) == last["transitions"] == last["motion_buffer"]
+    saved = min(last["transitions"], SMOKE_CAPACITY)  # a fast machine may fill the ring
+    assert len(B.load_buffer(run / "buffers" / "motion", SMOKE_CAPACITY)) == saved == last["motion_buffer"]
     before, _ = load_policy(run / BEFORE_POLISH)
     after, recipe_ = load_policy(run / CHECKPOINT)
     assert any(not torch.equal(a, b) for a, b in zip(before.state_dict().values(), after.state_dict().values()))
@@ -242,7 +245,9 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     hist = json.loads((run / "history.json").read_text())
     assert len(hist) == 3 and hist[-1]["refined_plans"] > 0 and hist[-1]["motion_nodes"] == 2
     assert hist[-1]["restarts"] >= 1
-    assert len(B.load_buffer(run / "buffers" / "motion", 50_000)) == hist[-1]["transitions"]
+    # every reported transition is saved, up to the recipe's capacity (a fast machine fills it and the ring wraps)
+    saved = min(hist[-1]["transitions"], SMOKE_CAPACITY)
+    assert len(B.load_buffer(run / "buffers" / "motion", SMOKE_CAPACITY)) == saved
     # a restarted training actor counts on from what the driver saw (no step or version count goes back)
     for key in ("train_steps", "weights_version", "refined_plans"):
         seq = [r[key] for r in hist]
@@ -258,7 +263,8 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
         more = json.loads((run / "history.json").read_text())
         assert len(more) == 4 and more[3]["refined_plans"] > hist[-1]["refined_plans"]
         assert more[3]["train_steps"] >= hist[-1]["train_steps"]
-        assert len(B.load_buffer(run / "buffers" / "motion", 50_000)) == more[3]["transitions"]
+        assert len(B.load_buffer(run / "buffers" / "motion", SMOKE_CAPACITY)) == min(more[3]["transitions"],
+                                                                                      SMOKE_CAPACITY)
 
 
 def test_recipe_runtime_errors(tmp_path):

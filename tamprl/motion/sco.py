@@ -46,6 +46,9 @@ class TrajectoryProblem:
     # Smoothness weight per state dimension (the domain's: 2D (x, y, theta) weighs the
     # heading half); None weighs every dimension 1.
     smooth_weights: np.ndarray | None = None
+    # Inequality rows further than this from violation stay out of the QP (None: the
+    # config's ``inactive_margin``); in the problem's distance units, so the domain's.
+    inactive_margin: float | None = None
 
 
 @dataclass
@@ -237,6 +240,7 @@ class SCOSolver:
         T, d = z.shape
         n = T * d
         weights = np.ones(d) if problem.smooth_weights is None else np.asarray(problem.smooth_weights, np.float64)
+        margin = cfg.inactive_margin if problem.inactive_margin is None else float(problem.inactive_margin)
         if weights.shape != (d,):
             raise ValueError(f"{problem.name}: smooth_weights has shape {weights.shape}, the trajectory {d} dimensions")
         key = (T, d, weights.tobytes())
@@ -287,7 +291,7 @@ class SCOSolver:
                 iterations += 1
                 merit = cost(flat) + mu * lin.violation()
                 # Inequalities far from active stay out of the QP.
-                keep = lin.ineq.val > -cfg.inactive_margin
+                keep = lin.ineq.val > -margin
                 he, gi = lin.eq.val, lin.ineq.val[keep]
                 ne, ni = len(he), len(gi)
                 ns = 2 * ne + ni

@@ -1,0 +1,79 @@
+"""The recipe's ``domain:`` section for RoboSuite pick-place (``name: robosuite-pickplace``)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+from tamprl.domains.base import DomainConfig, DomainConfigError
+
+# robosuite's four PickPlace objects, in robosuite's own id order (pick_place.py: object_to_id)
+OBJECTS = ("milk", "bread", "cereal", "can")
+# the object sets the paper and its code evaluate (``all`` is every object)
+NAMED_SETS = {"all": OBJECTS}
+ROBOTS = ("Sawyer",)
+
+
+def parse_objects(spec: str) -> tuple[str, ...]:
+    """"cereal,milk" -> ("milk", "cereal") in robosuite's order; ValueError names what is wrong."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"objects must name robosuite objects ({', '.join(OBJECTS)}, comma-separated, or 'all'), "
+                         f"got {spec!r}")
+    if spec.strip() in NAMED_SETS:
+        return NAMED_SETS[spec.strip()]
+    names = [s.strip() for s in spec.split(",")]
+    unknown = [n for n in names if n not in OBJECTS]
+    if unknown:
+        raise ValueError(f"unknown object {unknown[0]!r} in objects={spec!r}; robosuite PickPlace has "
+                         f"{', '.join(OBJECTS)} (or 'all')")
+    if len(set(names)) != len(names):
+        raise ValueError(f"objects={spec!r} names an object twice: robosuite's scene holds one of each")
+    return tuple(o for o in OBJECTS if o in names)
+
+
+@dataclass
+class RoboSuitePickPlaceConfig(DomainConfig):
+    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "noise")
+
+    # the objects in the scene, each to its own compartment of the right bin:
+    # can | milk | bread | cereal | cereal,milk | all (any comma-separated subset)
+    objects: str = "can"
+    robot: str = "Sawyer"
+    # goals that name only this many of the objects, drawn per problem (empty: all);
+    # training on [1, 2] and evaluating on [3] is the paper's held-out-goal test
+    goal_sizes: list[int] = field(default_factory=list)
+    eval_goal_sizes: list[int] = field(default_factory=list)
+    # how far beyond touching plans keep the arm, gripper and held object off the scene (m)
+    clearance: float = 0.01
+    # the all-noisy condition: Gaussian noise on the policy's observations, as a fraction
+    # of each entry's initial range (paper 4.2: 0.01)
+    noise: float = 0.0
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return parse_objects(self.objects)
+
+    def validate(self) -> None:
+        def bad(key: str, why: str):
+            raise DomainConfigError(f"domain.{key} {why}, got {getattr(self, key)!r}")
+
+        try:
+            names = parse_objects(self.objects)
+        except ValueError as exc:
+            raise DomainConfigError(f"domain.objects: {exc}") from None
+        if self.robot not in ROBOTS:
+            bad("robot", f"must be one of {', '.join(ROBOTS)} (the arm the paper's RoboSuite runs use)")
+        for key in ("goal_sizes", "eval_goal_sizes"):
+            if any(not 1 <= k <= len(names) for k in getattr(self, key)):
+                bad(key, f"must lie in 1..{len(names)} (the number of objects)")
+        if not 0.0 <= self.clearance <= 0.05:
+            bad("clearance", "must be in [0, 0.05] m")
+        if not 0.0 <= self.noise < 1.0:
+            bad("noise", "must be a fraction in [0, 1) of each observation entry's initial range")
+
+    def for_evaluation(self) -> "RoboSuitePickPlaceConfig":
+        return dataclasses.replace(self, goal_sizes=list(self.eval_goal_sizes or self.goal_sizes))
+
+    def standard_test(self) -> "RoboSuitePickPlaceConfig":
+        return dataclasses.replace(self, goal_sizes=[], eval_goal_sizes=[])

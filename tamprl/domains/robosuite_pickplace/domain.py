@@ -1,0 +1,251 @@
+"""RoboSuite pick-place behind the Domain protocol (:mod:`tamprl.domains.base`).
+
+Planning side: FF over the four-schema PDDL view (``symbolic``), SCO problems in joint
+space (``motion``), the world advanced along refined trajectories with a held object
+riding in the hand. Simulator side: robosuite 1.5.2's PickPlace with a Sawyer under a
+joint-velocity action (``sim``, ``execute``); one env per process, reseeded per problem.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from tamprl.core.predicate import Violation
+from tamprl.domains.base import Domain
+from tamprl.domains.robosuite_pickplace import scene
+from tamprl.domains.robosuite_pickplace.config import RoboSuitePickPlaceConfig
+from tamprl.domains.robosuite_pickplace.motion import MotionProblems, parse_action
+from tamprl.domains.robosuite_pickplace.symbolic import domain_pddl, problem_pddl
+from tamprl.domains.robosuite_pickplace.world import RoboSuiteProblem, World, mat_to_quat, quat_to_mat
+from tamprl.motion.sco import TrajectoryProblem
+from tamprl.task.grounded import GroundTask
+from tamprl.task.grounding import ground
+from tamprl.task.pddl_parser import Problem as PDDLProblem
+from tamprl.task.pddl_parser import parse_domain
+
+# The gripper hangs over an object ("near") when the grip site is this close to the
+# object's approach line (xy) and above its grasp.
+NEAR_XY = 0.03
+# A closed hand holds an object whose body is this close to the grip site.
+HELD_DIST = 0.06
+
+
+@lru_cache(maxsize=None)
+def _lifted_domain(objects: tuple[str, ...]):
+    return parse_domain(domain_pddl(objects), path=f"<robosuite-pickplace-{','.join(objects)}>")
+
+
+def _atom(fact: str):
+    parts = fact.strip("()").split()
+    return parts[0], tuple(parts[1:])
+
+
+_ENVS: dict[tuple[str, ...], object] = {}
+
+
+def scene_env(objects: tuple[str, ...]):
+    """This process's robosuite env for an object set (built once: the first build
+    compiles robosuite's numba code, ~2-7 s; a reset costs ~3 ms)."""
+    env = _ENVS.get(objects)
+    if env is None:
+        from tamprl.domains.robosuite_pickplace import sim
+
+        env = _ENVS[objects] = sim.make_robosuite_env(",".join(objects), seed=0)
+    return env
+
+
+def _pose(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = quat_to_mat(quat)
+    T[:3, 3] = pos
+    return T
+
+
+class RoboSuitePickPlaceDomain(Domain):
+    name = "robosuite-pickplace"
+    config_class = RoboSuitePickPlaceConfig
+    planner_options = {"ff": {"achievers": "cover"}}
+
+    def __init__(self, config: RoboSuitePickPlaceConfig | None = None):
+        super().__init__(config)
+        self.objects = self.config.object_names
+        self._arm = None
+        self._motion = None
+
+    # -- the models, built on first use --
+    @property
+    def env(self):
+        return scene_env(self.objects)
+
+    @property
+    def arm(self):
+        if self._arm is None:
+            from tamprl.domains.robosuite_pickplace import sim
+            from tamprl.domains.robosuite_pickplace.arm import ArmModel
+
+            self._arm = ArmModel(sim.mj_model(self.env), sim.SAWYER_Q_LOW, sim.SAWYER_Q_HIGH)
+        return self._arm
+
+    @property
+    def motion(self) -> MotionProblems:
+        if self._motion is None:
+            self._motion = MotionProblems(self.arm, self.config.clearance)
+        return self._motion
+
+    # -- task planning --
+    def fluents(self, world: World) -> frozenset[str]:
+        return world.fluents(near=self.near_object(world))
+
+    def near_object(self, world: World) -> str | None:
+        """The object whose approach line the open hand is on, above its grasp."""
+        if world.held is not None:
+            return None
+        p, _ = self.arm.site(world.robot[:7])
+        for i, o in enumerate(world.names):
+            g = world.obj_pos[i] + np.array([0.0, 0.0, scene.GRASP_HEIGHT[o]])
+            if np.linalg.norm(p[0, :2] - g[:2]) < NEAR_XY and p[0, 2] > g[2] + 0.02:
+                return o
+        return None
+
+    def ground_task(self, world: World, extra: frozenset[str], goal: tuple[str, ...]) -> GroundTask:
+        domain = _lifted_domain(world.names)
+        init = frozenset(_atom(f) for f in self.fluents(world) | extra)
+        problem = PDDLProblem(name="tamp", domain_name=domain.name, objects={}, init=init,
+                              goal_pos=tuple(_atom(f) for f in goal), goal_neg=())
+        return ground(domain, problem)
+
+    def task_pddl(self, world: World, extra: frozenset[str], goal: tuple[str, ...]) -> tuple[str, str]:
+        objs = tuple(_atom(f)[1][0] for f in goal)
+        return domain_pddl(world.names), problem_pddl(world.names, objs, sorted(self.fluents(world) | extra))
+
+    # -- motion planning --
+    def motion_problem(self, world: World, action: str, rng: np.random.Generator | None = None,
+                       attempt: int = 0) -> TrajectoryProblem:
+        return self.motion.problem(world, action, rng, attempt)
+
+    def warm_init(self, world: World, action: str, rollout: np.ndarray, horizon: int) -> np.ndarray:
+        from tamprl.motion.resample import resample
+
+        init = resample(rollout, horizon, np.r_[np.ones(7), 0.0])
+        init[0] = world.robot
+        return init
+
+    def apply(self, world: World, action: str, traj: np.ndarray) -> World:
+        name, obj = parse_action(action)
+        i = world.index(obj)
+        out = world.copy()
+        out.robot = np.array(traj[-1], dtype=np.float64)
+        p, R = self.arm.site(out.robot[:7])
+        site = np.eye(4)
+        site[:3, :3], site[:3, 3] = R[0], p[0]
+        if name == "grasp":
+            out.held = i
+            out.grip = np.linalg.inv(site) @ _pose(world.obj_pos[i], world.obj_quat[i])
+        elif name in ("moveholding", "putdown"):
+            if name == "putdown":
+                from tamprl.domains.robosuite_pickplace.motion import PUTDOWN_RELEASE
+
+                q = traj[PUTDOWN_RELEASE, :7]
+                p, R = self.arm.site(q)
+                site[:3, :3], site[:3, 3] = R[0], p[0]
+            T = site @ world.grip
+            out.obj_pos[i] = T[:3, 3]
+            out.obj_quat[i] = mat_to_quat(T[:3, :3])
+            if name == "putdown":
+                out.obj_pos[i, 2] = scene.FLOOR_TOP + scene.REST_HEIGHT[obj]
+                out.held, out.grip = None, None
+        return out
+
+    def is_stable(self, world: World) -> bool:
+        return world.held is None
+
+    def failure_fluents(self, action: str, violations: list[Violation]) -> frozenset[str]:
+        """Objects the arm or the held object could not clear become (obstructs x o)."""
+        _, obj = parse_action(action)
+        out = set()
+        for v in violations:
+            if v.predicate == "collision-free" and len(v.args) == 2 and v.args[1] in self.objects \
+                    and v.args[1] != obj:
+                out.add(f"(obstructs {v.args[1]} {obj})")
+        return frozenset(out)
+
+    def cleared_fluents(self, action: str, extra: frozenset[str]) -> frozenset[str]:
+        name, obj = parse_action(action)
+        if name != "grasp":
+            return extra
+        return frozenset(f for f in extra if not f.startswith(f"(obstructs {obj} "))
+
+    def preconditions_hold(self, world: World, action: str) -> bool:
+        name, obj = parse_action(action)
+        schema = next(a for a in _lifted_domain(world.names).actions if a.name == name)
+        sub = {schema.parameters[0][0]: obj}
+        state = {_atom(f) for f in self.fluents(world)}
+
+        def g(atom):
+            return atom[0], tuple(sub.get(x, x) for x in atom[1])
+
+        return all(g(a) in state for a in schema.pre_pos) and not any(g(a) in state for a in schema.pre_neg)
+
+    def postconditions_hold(self, world: World, action: str) -> bool:
+        name, obj = parse_action(action)
+        facts = self.fluents(world)
+        return {"moveto": f"(near {obj})", "grasp": f"(holding {obj})", "moveholding": f"(over-target {obj})",
+                "putdown": f"(at-target {obj})"}[name] in facts and (name != "putdown" or world.held is None)
+
+    def initial_world(self, problem: RoboSuiteProblem) -> World:
+        return problem.world.copy()
+
+    # -- problems and the simulator --
+    def sample_problem(self, seed: int, evaluation: bool = False) -> RoboSuiteProblem:
+        from tamprl.domains.robosuite_pickplace import sim
+
+        cfg = self.config.for_evaluation() if evaluation else self.config
+        env = self.env
+        sim.reset_scene(env, ",".join(self.objects), seed)
+        world = self.world_from_env(env)
+        goal = self.objects
+        if cfg.goal_sizes:
+            rng = np.random.default_rng([int(seed), 7])
+            k = int(rng.choice(cfg.goal_sizes))
+            keep = sorted(int(i) for i in rng.choice(len(self.objects), size=k, replace=False))
+            goal = tuple(self.objects[i] for i in keep)
+        return RoboSuiteProblem(world, goal, seed)
+
+    def subproblem(self, problem: RoboSuiteProblem, world: World) -> RoboSuiteProblem:
+        return RoboSuiteProblem(world, problem.goal, problem.seed)
+
+    def world_from_env(self, env) -> World:
+        from tamprl.domains.robosuite_pickplace import sim
+
+        q = sim.arm_q(env)
+        fingers = sim.gripper_q(env)
+        closed = float(fingers[0] - fingers[1]) < 0.03  # open: 0.0417, closed on nothing: -0.024
+        poses = [sim.object_pose(env, o) for o in self.objects]
+        pos = np.array([p for p, _ in poses])
+        quat = np.array([q_ for _, q_ in poses])
+        world = World(self.objects, np.r_[q, 1.0 if closed else -1.0], pos, quat)
+        if closed:
+            p, R = sim.eef_pose(env)
+            d = np.linalg.norm(pos - p, axis=1)
+            i = int(np.argmin(d))
+            if d[i] < HELD_DIST:
+                site = np.eye(4)
+                site[:3, :3], site[:3, 3] = R, p
+                world.held = i
+                world.grip = np.linalg.inv(site) @ _pose(pos[i], quat[i])
+        return world
+
+    # -- executing refined plans --
+    def execute_plan(self, problem: RoboSuiteProblem, steps, render=None):
+        from tamprl.domains.robosuite_pickplace import sim
+        from tamprl.domains.robosuite_pickplace.execute import execute_steps
+
+        env = self.env
+        sim.reset_scene(env, ",".join(self.objects), problem.seed if problem.seed is not None else 0)
+        w = problem.world
+        sim.set_arm_q(env, w.robot[:7])
+        for o, p, q in zip(w.names, w.obj_pos, w.obj_quat):
+            sim.set_object_pose(env, o, p, q)
+        return execute_steps(env, steps, problem.goal, render=render)
