@@ -46,5 +46,6 @@ def make_domain(name: str, config: DomainConfig | dict | None = None) -> Domain:
 
 
 register_domain("pickplace2d", "tamprl.domains.pickplace2d.domain:PickPlace2DDomain")
+register_domain("robosuite-pickplace", "tamprl.domains.robosuite_pickplace.domain:RoboSuitePickPlaceDomain")
 
 DEFAULT_DOMAIN = "pickplace2d"  # a recipe without a domain section, and tamprl plan without --domain

@@ -34,6 +34,8 @@ class PlanRun:
             "control_steps": ex.control_steps if ex is not None else 0,
             "reason": sol.reason or (ex.message if ex is not None else ""),
             "seed": getattr(self.problem, "seed", None),
+            # a domain's further success measures (e.g. robosuite's authors' 0.12 m test)
+            **(getattr(ex, "measures", {}) if ex is not None else {}),
         }
 
 

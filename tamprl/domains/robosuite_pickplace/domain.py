@@ -13,6 +13,7 @@ from functools import lru_cache
 import numpy as np
 
 from tamprl.core.predicate import Violation
+from tamprl.data import keys
 from tamprl.domains.base import Domain
 from tamprl.domains.robosuite_pickplace import scene
 from tamprl.domains.robosuite_pickplace.config import RoboSuitePickPlaceConfig
@@ -30,6 +31,9 @@ from tamprl.task.pddl_parser import parse_domain
 NEAR_XY = 0.03
 # A closed hand holds an object whose body is this close to the grip site.
 HELD_DIST = 0.06
+# The fingers count as closed below this gap between the slides' positions (m): open
+# 0.042, around a can 0.01, closed on nothing -0.024.
+CLOSED_GAP = 0.03
 
 
 @lru_cache(maxsize=None)
@@ -67,6 +71,9 @@ class RoboSuitePickPlaceDomain(Domain):
     name = "robosuite-pickplace"
     config_class = RoboSuitePickPlaceConfig
     planner_options = {"ff": {"achievers": "cover"}}
+    plan_defaults = {"objects": "can"}
+    perturbed_controls = slice(0, 7)  # DART noise on the joint velocities, not the gripper
+    observation_keys = (keys.OBSERVATION, keys.GOAL)
 
     def __init__(self, config: RoboSuitePickPlaceConfig | None = None):
         super().__init__(config)
@@ -201,51 +208,121 @@ class RoboSuitePickPlaceDomain(Domain):
     def sample_problem(self, seed: int, evaluation: bool = False) -> RoboSuiteProblem:
         from tamprl.domains.robosuite_pickplace import sim
 
+        sim.reset_scene(self.env, ",".join(self.objects), seed)
+        return self.problem_from_scene(self.env, seed, evaluation)
+
+    def problem_from_scene(self, env, seed: int, evaluation: bool = False) -> RoboSuiteProblem:
+        """The problem of a robosuite env just reset to ``seed``'s scene: its state and
+        the seed's goal (every object, or a seeded subset of ``goal_sizes`` of them)."""
         cfg = self.config.for_evaluation() if evaluation else self.config
-        env = self.env
-        sim.reset_scene(env, ",".join(self.objects), seed)
-        world = self.world_from_env(env)
         goal = self.objects
         if cfg.goal_sizes:
             rng = np.random.default_rng([int(seed), 7])
             k = int(rng.choice(cfg.goal_sizes))
             keep = sorted(int(i) for i in rng.choice(len(self.objects), size=k, replace=False))
             goal = tuple(self.objects[i] for i in keep)
-        return RoboSuiteProblem(world, goal, seed)
+        return RoboSuiteProblem(self.world_from_env(env), goal, seed)
 
-    def subproblem(self, problem: RoboSuiteProblem, world: World) -> RoboSuiteProblem:
-        return RoboSuiteProblem(world, problem.goal, problem.seed)
-
-    def world_from_env(self, env) -> World:
+    def set_scene(self, env, problem: RoboSuiteProblem) -> None:
+        """Put a robosuite env in a problem's state: its seed's scene, then the world's
+        joints and object poses (a subproblem's may differ). A held object cannot be
+        set: problems start with an empty hand."""
         from tamprl.domains.robosuite_pickplace import sim
 
-        q = sim.arm_q(env)
-        fingers = sim.gripper_q(env)
-        closed = float(fingers[0] - fingers[1]) < 0.03  # open: 0.0417, closed on nothing: -0.024
-        poses = [sim.object_pose(env, o) for o in self.objects]
-        pos = np.array([p for p, _ in poses])
-        quat = np.array([q_ for _, q_ in poses])
-        world = World(self.objects, np.r_[q, 1.0 if closed else -1.0], pos, quat)
-        if closed:
-            p, R = sim.eef_pose(env)
-            d = np.linalg.norm(pos - p, axis=1)
-            i = int(np.argmin(d))
-            if d[i] < HELD_DIST:
-                site = np.eye(4)
-                site[:3, :3], site[:3, 3] = R, p
-                world.held = i
-                world.grip = np.linalg.inv(site) @ _pose(pos[i], quat[i])
-        return world
-
-    # -- executing refined plans --
-    def execute_plan(self, problem: RoboSuiteProblem, steps, render=None):
-        from tamprl.domains.robosuite_pickplace import sim
-        from tamprl.domains.robosuite_pickplace.execute import execute_steps
-
-        env = self.env
         sim.reset_scene(env, ",".join(self.objects), problem.seed if problem.seed is not None else 0)
         w = problem.world
         sim.set_arm_q(env, w.robot[:7])
         for o, p, q in zip(w.names, w.obj_pos, w.obj_quat):
             sim.set_object_pose(env, o, p, q)
-        return execute_steps(env, steps, problem.goal, render=render)
+
+    def subproblem(self, problem: RoboSuiteProblem, world: World) -> RoboSuiteProblem:
+        return RoboSuiteProblem(world, problem.goal, problem.seed)
+
+    def world_from_env(self, env) -> World:
+        """The world of a robosuite env (or of our TorchRL env around one)."""
+        from tamprl.domains.robosuite_pickplace import sim
+
+        env = getattr(env, "rs", env)
+        q = sim.arm_q(env)
+        fingers = sim.gripper_q(env)
+        closed = float(fingers[0] - fingers[1]) < CLOSED_GAP
+        poses = [sim.object_pose(env, o) for o in self.objects]
+        pos = np.array([p for p, _ in poses])
+        quat = np.array([q_ for _, q_ in poses])
+        world = World(self.objects, np.r_[q, 1.0 if closed else -1.0], pos, quat)
+        self._attach_held(world, *sim.eef_pose(env), closed)
+        return world
+
+    # -- executing refined plans --
+    def execute_plan(self, problem: RoboSuiteProblem, steps, render=None):
+        from tamprl.domains.robosuite_pickplace.execute import execute_steps
+
+        self.set_scene(self.env, problem)
+        return execute_steps(self.env, steps, problem.goal, render=render)
+
+    def tracker(self, step, observation: np.ndarray, goal: np.ndarray):
+        from tamprl.domains.robosuite_pickplace.tracking import StepTracker
+
+        return StepTracker(step)
+
+    # -- the learning side --
+    def make_env(self, seed: int = 0, pixels: bool = False, pixel_size: int = 128, evaluation: bool = False):
+        from tamprl.domains.robosuite_pickplace.env import RoboSuitePickPlaceEnv
+
+        return RoboSuitePickPlaceEnv(self, seed=seed, evaluation=evaluation, pixels=pixels, pixel_size=pixel_size)
+
+    def problem_from_observation(self, observation: np.ndarray, goal: np.ndarray, seed: int) -> RoboSuiteProblem:
+        from tamprl.domains.robosuite_pickplace import features as F
+
+        obs = np.asarray(observation, np.float64)
+        q = obs[F.ARM]
+        fingers = obs[F.FINGERS]
+        closed = float(fingers[0] - fingers[1]) < CLOSED_GAP
+        p, R = self.arm.site(q)
+        pos, rot = F.decode_objects(obs, len(self.objects), p[0], R[0])
+        quat = np.array([mat_to_quat(r) for r in rot])
+        world = World(self.objects, np.r_[q, 1.0 if closed else -1.0], pos, quat)
+        self._attach_held(world, p[0], R[0], closed)
+        objs = tuple(o for o, g in zip(self.objects, np.asarray(goal)) if g > 0.5)
+        return RoboSuiteProblem(world, objs, seed)
+
+    def _attach_held(self, world: World, site_p: np.ndarray, site_R: np.ndarray, closed: bool) -> None:
+        """A closed hand holds the object nearest the grip site, if it is close."""
+        if not closed:
+            return
+        d = np.linalg.norm(world.obj_pos - site_p, axis=1)
+        i = int(np.argmin(d))
+        if d[i] < HELD_DIST:
+            site = np.eye(4)
+            site[:3, :3], site[:3, 3] = site_R, site_p
+            world.held = i
+            world.grip = np.linalg.inv(site) @ _pose(world.obj_pos[i], world.obj_quat[i])
+
+    def robot_point(self, observation: np.ndarray) -> np.ndarray:
+        p, _ = self.arm.site(np.asarray(observation, np.float64)[:7])
+        return p[0]
+
+    @property
+    def vocabulary(self):
+        import torch
+
+        from tamprl.domains.base import ActionVocabulary
+        from tamprl.domains.robosuite_pickplace import features as F
+        from tamprl.domains.robosuite_pickplace.symbolic import SCHEMA_NAMES
+
+        objs = self.objects
+        return ActionVocabulary(SCHEMA_NAMES, F.SLOTS, (len(objs),), torch.ones(len(SCHEMA_NAMES), 1, dtype=torch.bool),
+                                lambda a: F.label(objs, a), lambda t, p: F.action_name(objs, t, p), object_slot=0)
+
+    def policy_inputs(self):
+        from tamprl.domains.base import PolicyInputs
+        from tamprl.domains.robosuite_pickplace import features as F
+
+        n = len(self.objects)
+        return PolicyInputs(
+            task_keys=(keys.OBSERVATION, keys.GOAL),
+            motion_keys=(keys.OBSERVATION,),
+            flat_keys=(keys.OBSERVATION, keys.GOAL),
+            attention=lambda o, t, p, g: F.attention(o, t, p, n),
+            attention_dim=F.ATTENTION_DIM,
+        )

@@ -97,6 +97,11 @@ class Execution:
     final_obj_pos: dict = field(default_factory=dict)
     frames: list = field(default_factory=list, repr=False)
 
+    @property
+    def measures(self) -> dict:
+        """What ``tamprl plan --json`` reports beside ``executed_success``."""
+        return {"within_12cm": self.within_12cm}
+
 
 def goal_success(env, goal) -> tuple[bool, bool]:
     """(robosuite's bin test, the authors' 0.12 m test), over the objects ``goal`` names."""

@@ -1,0 +1,71 @@
+"""The observation vector, the goal vector, the abstract-action labels and the
+hard-coded attention of RoboSuite pick-place (paper 4.2: joint angles, gripper state,
+the gripper-to-object translation and rotation, the object-to-target displacement)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from tamprl.domains.robosuite_pickplace.symbolic import SCHEMA_NAMES
+
+ARM = slice(0, 7)  # joint angles (rad)
+FINGERS = slice(7, 9)  # the two finger slides (m)
+PER_OBJECT = 12  # site->object translation (3, world), rotation (6: two columns of R_site^T R_obj), object->target (3)
+SLOTS = ("obj",)
+IGNORE = -1
+
+
+def obs_dim(n_objects: int) -> int:
+    return 9 + PER_OBJECT * n_objects
+
+
+def object_block(n_objects: int, i: int) -> slice:
+    start = 9 + PER_OBJECT * i
+    return slice(start, start + PER_OBJECT)
+
+
+def encode(q: np.ndarray, fingers: np.ndarray, site_pos: np.ndarray, site_rot: np.ndarray, obj_pos: np.ndarray,
+           obj_rot: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """The observation vector (float32) from the state."""
+    n = len(obj_pos)
+    out = np.zeros(obs_dim(n), np.float32)
+    out[ARM], out[FINGERS] = q, fingers
+    rel = np.einsum("ji,njk->nik", site_rot, obj_rot)  # R_site^T R_obj, (n, 3, 3)
+    per = np.concatenate([obj_pos - site_pos, rel[:, :, 0], rel[:, :, 1], targets - obj_pos], axis=1)
+    out[9:] = per.ravel()
+    return out
+
+
+def decode_objects(obs: np.ndarray, n_objects: int, site_pos: np.ndarray, site_rot: np.ndarray):
+    """(object positions (n, 3), rotations (n, 3, 3)) from an observation and the site's
+    pose (the domain's kinematics gives it from the joint angles)."""
+    per = np.asarray(obs[9:], np.float64).reshape(n_objects, PER_OBJECT)
+    pos = site_pos + per[:, :3]
+    c0, c1 = per[:, 3:6], per[:, 6:9]
+    c0 = c0 / np.linalg.norm(c0, axis=1, keepdims=True)
+    c1 = c1 - (c1 * c0).sum(1, keepdims=True) * c0
+    c1 = c1 / np.linalg.norm(c1, axis=1, keepdims=True)
+    rel = np.stack([c0, c1, np.cross(c0, c1)], axis=2)
+    return pos, np.einsum("ij,njk->nik", site_rot, rel)
+
+
+def label(objects: tuple[str, ...], action: str) -> tuple[int, list[int]]:
+    """"(grasp can)" -> (1, [index of can])"""
+    name, obj = action.strip("()").split()
+    return SCHEMA_NAMES.index(name), [objects.index(obj)]
+
+
+def action_name(objects: tuple[str, ...], task: int, params) -> str:
+    return f"({SCHEMA_NAMES[int(task)]} {objects[int(params[0])]})"
+
+
+ATTENTION_DIM = PER_OBJECT
+
+
+def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """(..., 12): the action's object's block of the observation (where it is from the
+    hand, how it is turned, how far from its target): what π_lo's control networks need."""
+    per = observation[..., 9:9 + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
+    i = params[..., 0].clamp(0, n_objects - 1).long()
+    return torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
