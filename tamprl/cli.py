@@ -73,6 +73,7 @@ def _plan_main(argv: list[str]) -> int:
                         help="how far beyond touching paths keep off obstacles (the recipe's domain.clearance)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last stdout line")
     parser.add_argument("--plot", metavar="FILE.png", help="draw the problem and every refined trajectory")
+    parser.add_argument("--video", metavar="FILE.mp4", help="render the executed plan offscreen to a video")
     parser.add_argument("settings", nargs="*", metavar="KEY=VALUE",
                         help="more of the domain's settings (its recipe section), e.g. targets=edges")
     args = parser.parse_args(argv)
@@ -106,6 +107,19 @@ def _plan_main(argv: list[str]) -> int:
         except NotImplementedError as exc:
             print(f"tamprl plan: --plot: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
+    if args.video:
+        if run.execution is None:
+            print(f"tamprl plan: --video: nothing was executed ({summary['reason']})", file=sys.stderr)
+        else:
+            try:
+                frames = domain.video_run(run, args.video)
+            except NotImplementedError as exc:
+                print(f"tamprl plan: --video: {exc}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            except OSError as exc:
+                print(f"tamprl plan: --video {args.video}: {exc}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            summary["video_frames"] = frames
     if not args.json:
         for a in summary["actions"]:
             print(a)
@@ -113,7 +127,7 @@ def _plan_main(argv: list[str]) -> int:
         f"solved={summary['solved']} executed={summary['executed_success']} actions={len(summary['actions'])} "
         f"replans={summary['task_replans']} sco_iterations={summary['sco_iterations']} "
         f"refine={summary['refine_s']:.2f}s total={summary['total_s']:.2f}s"
-        + (f" plot={args.plot}" if args.plot else ""),
+        + (f" plot={args.plot}" if args.plot else "") + (f" video={args.video}" if args.video else ""),
         file=sys.stderr,
     )
     if summary["reason"]:

@@ -213,6 +213,11 @@ class Domain(ABC):
         """Draws a solved problem (``tamprl plan --plot``): a :class:`tamprl.tamp.run.PlanRun`."""
         raise NotImplementedError(f"domain {self.name!r} draws no plots")
 
+    def video_run(self, run, path: str, size: int = 128, fps: int | None = None) -> int:
+        """Renders a solved problem's executed plan offscreen to a video file
+        (``tamprl plan --video``); returns the frame count."""
+        raise NotImplementedError(f"domain {self.name!r} renders no videos")
+
     def expert_episode(self, env, expert, problem):
         """One expert episode's frames from ``problem``: TorchRL's rollout; a domain
         with a faster loop of its own overrides it (same rows)."""

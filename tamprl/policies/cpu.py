@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import torch
 
 
@@ -17,3 +19,6 @@ def small_net_cpu_mode() -> None:
     """
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)
+    # numpy 1.x then warns, on its first float query, that the smallest subnormal is zero:
+    # true and wanted here
+    warnings.filterwarnings("ignore", message="The value of the smallest subnormal", category=UserWarning)

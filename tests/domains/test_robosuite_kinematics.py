@@ -4,14 +4,13 @@ and the spheres never reporting more clearance than MuJoCo's geom distance."""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
+import robosuite
 
-robosuite = pytest.importorskip("robosuite")
-mujoco = pytest.importorskip("mujoco")
-
-from tamprl.domains.robosuite_pickplace import collision as C  # noqa: E402
-from tamprl.domains.robosuite_pickplace.kinematics import ArmKinematics  # noqa: E402
+from tamprl.domains.robosuite_pickplace import collision as C
+from tamprl.domains.robosuite_pickplace.kinematics import ArmKinematics
 
 GRIP = "gripper0_right_grip_site"
 

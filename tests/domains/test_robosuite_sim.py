@@ -7,9 +7,7 @@ import json
 import numpy as np
 import pytest
 
-robosuite = pytest.importorskip("robosuite")
-
-from tamprl.domains.robosuite_pickplace import sim  # noqa: E402
+from tamprl.domains.robosuite_pickplace import sim
 
 # Measured by tools/bench_joint_tracking.py at the chosen setting (kp 1000, 20 Hz): all seven
 # joints on a 0.5 rad/s sine for 2.5 s track within 0.004 rad (max) and 0.010 rad/s (RMS

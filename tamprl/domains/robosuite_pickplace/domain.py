@@ -260,6 +260,12 @@ class RoboSuitePickPlaceDomain(Domain):
         self.set_scene(self.env, problem)
         return execute_steps(self.env, steps, problem.goal, render=render)
 
+    def video_run(self, run, path: str, size: int = 128, fps: int | None = None) -> int:
+        from tamprl.domains.robosuite_pickplace import sim
+        from tamprl.domains.robosuite_pickplace.video import record
+
+        return record(self, run.problem, run.solution.steps, path, size, fps or sim.CONTROL_FREQ)
+
     def tracker(self, step, observation: np.ndarray, goal: np.ndarray):
         from tamprl.domains.robosuite_pickplace.tracking import StepTracker
 

@@ -1,0 +1,127 @@
+"""RoboSuite pick-place's TAMP teacher: seeded plans, refined trajectories that meet
+their constraints, plan-refine-expand around an obstructing object, execution in
+robosuite judged by both success measures, videos, and the command line's errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tamprl.domains import make_domain
+from tamprl.domains.robosuite_pickplace import scene
+from tamprl.domains.robosuite_pickplace.motion import parse_action
+from tamprl.tamp.run import make_solver, plan_and_execute
+
+SEEDS = (0, 1, 2)  # a majority must execute: planning is seeded, physics is not bit-stable across CPUs
+
+
+@pytest.fixture(scope="module")
+def two():
+    domain = make_domain("robosuite-pickplace", {"objects": "cereal,milk"})
+    return domain, make_solver(domain)
+
+
+@pytest.fixture(scope="module")
+def two_runs(two):
+    _, solver = two
+    return [plan_and_execute(solver, s) for s in SEEDS]
+
+
+def test_same_seed_same_plan_and_trajectories(two):
+    domain, solver = two
+    a = solver.solve(domain.sample_problem(4), seed=4)
+    b = make_solver(domain).solve(domain.sample_problem(4), seed=4)
+    assert a.solved and a.actions == b.actions
+    assert all(np.array_equal(x.traj, y.traj) for x, y in zip(a.steps, b.steps))
+    assert domain.sample_problem(5).world.obj_pos.tolist() != domain.sample_problem(4).world.obj_pos.tolist()
+
+
+def test_a_plan_moves_each_object_with_the_four_schemas(two_runs):
+    for run in two_runs:
+        assert run.solution.solved, run.solution.reason
+        names = [parse_action(a) for a in run.solution.actions]
+        for obj in ("cereal", "milk"):
+            assert [n for n, o in names if o == obj] == ["moveto", "grasp", "moveholding", "putdown"]
+
+
+def test_refined_trajectories_meet_their_constraints(two, two_runs):
+    """Joint limits and step limits hold, the grasp ends where the object is, and the
+    sphere model keeps the arm clear of the bins by the clearance (SCO's tolerance aside)."""
+    domain, _ = two
+    arm = domain.arm
+    for run in two_runs:
+        world = domain.initial_world(run.problem)
+        for step in run.solution.steps:
+            q = step.traj[:, :7]
+            assert (q >= arm.q_low - 1e-6).all() and (q <= arm.q_high + 1e-6).all()
+            assert np.abs(np.diff(q, axis=0)).max() <= 0.25 + 1e-3
+            name, obj = parse_action(step.action)
+            if name == "grasp":
+                i = world.index(obj)
+                p, R = arm.site(q[-1])
+                want = world.obj_pos[i] + np.array([0.0, 0.0, scene.GRASP_HEIGHT[obj]])
+                assert np.linalg.norm(p[0] - want) < 2e-3 and R[0][2, 2] < -0.99  # at the grasp, pointing down
+            bins = arm.collision(arm.bin_boxes)
+            d = bins.values(q, bins.all_pairs())
+            assert d.min() > domain.config.clearance - 5e-3, (step.action, d.min())
+            world = domain.apply(world, step.action, step.traj)
+
+
+def test_plans_execute_in_robosuite_by_both_measures(two_runs):
+    executed = [r.execution is not None and r.execution.success for r in two_runs]
+    near = [r.execution is not None and r.execution.within_12cm for r in two_runs]
+    assert sum(executed) * 2 > len(SEEDS) and sum(near) * 2 > len(SEEDS), [r.summary() for r in two_runs]
+    for r in two_runs:
+        if r.execution is not None and r.execution.success:
+            for o, p in r.execution.final_obj_pos.items():
+                assert scene.in_compartment(o, np.array(p)), (o, p)
+
+
+def test_an_object_in_the_way_is_moved_first(two):
+    """The cereal box set where the hand must pass to reach the milk carton: refining
+    the milk's moveto fails, names the cereal, and the replan takes the cereal first."""
+    domain, _ = two
+    problem = domain.sample_problem(0)
+    world = problem.world
+    c, m = world.index("cereal"), world.index("milk")
+    world.obj_pos[c] = world.obj_pos[m] + np.array([0.0, 0.0, 0.2])  # hovering in the milk's approach
+    solver = make_solver(domain)
+    plan = solver.task_plan(world, frozenset(), problem.goal_facts())
+    assert plan.actions[0] == "(moveto milk)"  # the symbolic plan alone starts with the milk
+    sol = solver.solve(problem, seed=0)
+    assert sol.solved, sol.reason
+    assert sol.stats.task_replans >= 1 and any("cereal" in f for f in sol.stats.failures), sol.stats.failures
+    assert sol.actions[0] == "(moveto cereal)"
+
+
+def test_video_of_an_executed_plan(tmp_path):
+    import imageio.v2 as imageio
+
+    from tamprl.rendering import osmesa_available
+
+    if not osmesa_available():
+        pytest.skip("no OSMesa: apt-get install -y libosmesa6")
+    out = tmp_path / "can.mp4"
+    proc = subprocess.run([sys.executable, "-m", "tamprl.cli", "plan", "--domain", "robosuite-pickplace", "--objects",
+                           "can", "--seed", "1", "--video", str(out), "--json"], capture_output=True, text=True,
+                          timeout=600)
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["solved"] and summary["video_frames"] == summary["control_steps"] + 1
+    frames = [f for f in imageio.get_reader(str(out), format="FFMPEG")]  # list() asks len(): inf for a stream
+    assert len(frames) == summary["video_frames"] and frames[0].shape == (128, 128, 3)
+    assert np.std(frames[0]) > 10  # a picture, not a blank
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--objects", "spoon"], "unknown object 'spoon'"),
+    (["--objects", "can,can"], "names an object twice"),
+    (["--objects", "can", "robot=Panda"], "domain.robot"),
+])
+def test_bad_input_exits_2_and_says_what(args, says):
+    proc = subprocess.run([sys.executable, "-m", "tamprl.cli", "plan", "--domain", "robosuite-pickplace", *args],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and says in proc.stderr, proc.stderr[-1000:]
