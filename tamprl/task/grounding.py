@@ -494,3 +494,19 @@ def _ground(domain: Domain, problem: Problem, stats: GroundingStats | None) -> G
     # that task.operators still holds exactly these operator objects
     task.__dict__["_ff_csr"] = (tuple(operators), tuple(csr))
     return task
+
+
+def preconditions_hold(domain: Domain, name: str, args: tuple[str, ...], state: set) -> bool:
+    """Whether the lifted action ``name`` applied to ``args`` is applicable in ``state``
+    (a set of ``(predicate, args)`` atoms): the execution monitor's symbolic test, for
+    any domain whose PDDL names its objects as constants."""
+    schema = next((a for a in domain.actions if a.name == name), None)
+    if schema is None or len(args) != len(schema.parameters):
+        return False
+    sub = {p: v for (p, _), v in zip(schema.parameters, args)}
+
+    def bind(atom):
+        return atom[0], tuple(sub.get(x, x) for x in atom[1])
+
+    return all(bind(a) in state for a in schema.pre_pos) and not any(bind(a) in state for a in schema.pre_neg)
+

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import robosuite
 
 from tamprl.domains.robosuite_pickplace import sim
 
@@ -83,15 +84,14 @@ def test_different_seeds_differ(can_env):
 
 
 def test_object_sets_data():
-    assert sim.OBJECT_SETS["all"] == ["milk", "bread", "cereal", "can"]
-    assert sorted(sim.OBJECT_SETS["cereal,milk"]) == ["cereal", "milk"]
+    assert sim.parse_objects("all") == ["milk", "bread", "cereal", "can"]
+    assert sim.parse_objects("cereal,milk") == ["milk", "cereal"] == sim.parse_objects(["cereal", "milk"])
     for one in ("can", "milk", "bread", "cereal"):
         kw = sim.env_kwargs(one)
         assert kw["single_object_mode"] == 2 and kw["object_type"] == one
     for many in ("cereal,milk", "all"):
         assert sim.env_kwargs(many)["single_object_mode"] == 0
-    assert sim.parse_objects("milk,cereal") == sim.OBJECT_SETS["cereal,milk"]
-    for bad in ("banana", "can,milk", "can,can"):
+    for bad in ("banana", "can,can", ""):
         with pytest.raises(ValueError):
             sim.parse_objects(bad)
     with pytest.raises(ValueError):
@@ -102,7 +102,7 @@ def test_object_sets_data():
 def test_object_sets_in_scene(objects, can_env, two_env):
     env = can_env if objects == "can" else two_env
     sim.reset_scene(env, objects, 5)
-    names = sim.OBJECT_SETS[objects]
+    names = sim.parse_objects(objects)
     assert sorted(sim.active_objects(env)) == sorted(names)
     bin1 = np.asarray(env.bin1_pos)
     for n in sim.OBJECT_NAMES:

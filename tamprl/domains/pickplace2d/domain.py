@@ -26,7 +26,7 @@ from tamprl.domains.pickplace2d.world import PickPlaceProblem, World, heading
 from tamprl.motion.resample import resample
 from tamprl.motion.sco import TrajectoryProblem
 from tamprl.task.grounded import GroundTask
-from tamprl.task.grounding import ground
+from tamprl.task.grounding import ground, preconditions_hold
 from tamprl.task.pddl_parser import Problem as PDDLProblem
 from tamprl.task.pddl_parser import parse_domain
 
@@ -243,16 +243,8 @@ class PickPlace2DDomain(Domain):
         """``action``'s PDDL precondition in the symbolic state read off ``world``
         (expansion fluents aside: those only come from failed refinements)."""
         name, args = parse_action(action)
-        schema = next((a for a in _lifted_domain(world.n_objects).actions if a.name == name), None)
-        if schema is None or len(args) != len(schema.parameters):
-            return False
-        sub = {p: v for (p, _), v in zip(schema.parameters, args)}
         state = {_atom(f) for f in world.fluents()}
-
-        def ground(atom):
-            return atom[0], tuple(sub.get(x, x) for x in atom[1])
-
-        return all(ground(a) in state for a in schema.pre_pos) and not any(ground(a) in state for a in schema.pre_neg)
+        return preconditions_hold(_lifted_domain(world.n_objects), name, args, state)
 
     def postconditions_hold(self, world: World, action: str) -> bool:
         """Whether ``action`` is done in ``world`` (read off the simulator): the object

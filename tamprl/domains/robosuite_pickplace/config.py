@@ -34,7 +34,7 @@ def parse_objects(spec: str) -> tuple[str, ...]:
 
 @dataclass
 class RoboSuitePickPlaceConfig(DomainConfig):
-    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "noise")
+    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot")
 
     # the objects in the scene, each to its own compartment of the right bin:
     # can | milk | bread | cereal | cereal,milk | all (any comma-separated subset)
@@ -46,9 +46,6 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     eval_goal_sizes: list[int] = field(default_factory=list)
     # how far beyond touching plans keep the arm, gripper and held object off the scene (m)
     clearance: float = 0.01
-    # the all-noisy condition: Gaussian noise on the policy's observations, as a fraction
-    # of each entry's initial range (paper 4.2: 0.01)
-    noise: float = 0.0
 
     @property
     def object_names(self) -> tuple[str, ...]:
@@ -69,8 +66,6 @@ class RoboSuitePickPlaceConfig(DomainConfig):
                 bad(key, f"must lie in 1..{len(names)} (the number of objects)")
         if not 0.0 <= self.clearance <= 0.05:
             bad("clearance", "must be in [0, 0.05] m")
-        if not 0.0 <= self.noise < 1.0:
-            bad("noise", "must be a fraction in [0, 1) of each observation entry's initial range")
 
     def for_evaluation(self) -> "RoboSuitePickPlaceConfig":
         return dataclasses.replace(self, goal_sizes=list(self.eval_goal_sizes or self.goal_sizes))

@@ -22,7 +22,7 @@ from tamprl.domains.robosuite_pickplace.symbolic import domain_pddl, problem_pdd
 from tamprl.domains.robosuite_pickplace.world import RoboSuiteProblem, World, mat_to_quat, quat_to_mat
 from tamprl.motion.sco import TrajectoryProblem
 from tamprl.task.grounded import GroundTask
-from tamprl.task.grounding import ground
+from tamprl.task.grounding import ground, preconditions_hold
 from tamprl.task.pddl_parser import Problem as PDDLProblem
 from tamprl.task.pddl_parser import parse_domain
 
@@ -186,14 +186,8 @@ class RoboSuitePickPlaceDomain(Domain):
 
     def preconditions_hold(self, world: World, action: str) -> bool:
         name, obj = parse_action(action)
-        schema = next(a for a in _lifted_domain(world.names).actions if a.name == name)
-        sub = {schema.parameters[0][0]: obj}
         state = {_atom(f) for f in self.fluents(world)}
-
-        def g(atom):
-            return atom[0], tuple(sub.get(x, x) for x in atom[1])
-
-        return all(g(a) in state for a in schema.pre_pos) and not any(g(a) in state for a in schema.pre_neg)
+        return preconditions_hold(_lifted_domain(world.names), name, (obj,), state)
 
     def postconditions_hold(self, world: World, action: str) -> bool:
         name, obj = parse_action(action)

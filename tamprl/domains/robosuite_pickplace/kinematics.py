@@ -24,13 +24,15 @@ _HINGE, _SLIDE = 3, 2  # mujoco.mjtJoint values (mjJNT_HINGE, mjJNT_SLIDE)
 
 
 def quat_to_mat(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a MuJoCo quaternion ``(w, x, y, z)`` (normalized here)."""
-    w, x, y, z = np.asarray(quat, dtype=np.float64) / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    """Rotation matrices (..., 3, 3) of MuJoCo quaternions (..., 4) ``(w, x, y, z)``
+    (normalized here)."""
+    q = np.asarray(quat, dtype=np.float64)
+    w, x, y, z = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
 
 
 def axis_angle_mats(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

@@ -22,9 +22,8 @@ import numpy as np
 from tamprl.core.predicate import ConstraintBlock
 from tamprl.core.schema import Condition
 from tamprl.domains.robosuite_pickplace import scene
-from tamprl.domains.robosuite_pickplace.arm import ArmModel, site_rotation
+from tamprl.domains.robosuite_pickplace.arm import ArmModel, site_rotation, skew_rows
 from tamprl.domains.robosuite_pickplace.collision import Boxes, HeldBox
-from tamprl.domains.robosuite_pickplace.kinematics import cross
 from tamprl.domains.robosuite_pickplace.world import World, quat_to_mat, yaw_of
 from tamprl.motion.sco import TrajectoryProblem
 
@@ -93,8 +92,6 @@ def pose_fn(arm: ArmModel, label: tuple[str, ...], pos: np.ndarray | None = None
         vals, jacs = [], []
         if pos is not None or xy is not None:
             off = R @ local
-            from tamprl.domains.robosuite_pickplace.arm import skew_rows
-
             J = jp - skew_rows(off) @ jr
             w = p + off
             if pos is not None:
@@ -106,11 +103,11 @@ def pose_fn(arm: ArmModel, label: tuple[str, ...], pos: np.ndarray | None = None
         if down:
             z = R[:, :, 2]
             vals.append(z - zdown)
-            jacs.append(-np.einsum("sij,sjk->sik", _skew(z), jr))  # d(R e_z)/dq = w x (R e_z)
+            jacs.append(-np.einsum("sij,sjk->sik", skew_rows(z), jr))  # d(R e_z)/dq = w x (R e_z)
         if across is not None:
             x = R[:, :, 0]
             vals.append((x @ across)[:, None])
-            jacs.append(np.einsum("i,sij,sjk->sk", across, -_skew(x), jr)[:, None, :])
+            jacs.append(np.einsum("i,sij,sjk->sk", across, -skew_rows(x), jr)[:, None, :])
         v = np.concatenate(vals, axis=1)
         J7 = np.concatenate(jacs, axis=1)
         if band > 0:
@@ -121,12 +118,6 @@ def pose_fn(arm: ArmModel, label: tuple[str, ...], pos: np.ndarray | None = None
         return v, jac, labels + labels if band > 0 else labels
 
     return fn
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    from tamprl.domains.robosuite_pickplace.arm import skew_rows
-
-    return skew_rows(v)
 
 
 @dataclass
@@ -210,7 +201,8 @@ class MotionProblems:
         if len(pairs) == 0:
             return []
         fn = model.constraint(pairs, clearance=self.clearance, dof=8)
-        return [ConstraintBlock("collision-free", (), "ineq", _labelled(fn), times, alphas)]
+        # rows labelled (robot geom or held object, bin box or object): failure_fluents reads them
+        return [ConstraintBlock("collision-free", (), "ineq", fn, times, alphas)]
 
     # -- the problems --
     def problem(self, world: World, action: str, rng: np.random.Generator | None, attempt: int) -> TrajectoryProblem:
@@ -250,11 +242,9 @@ class MotionProblems:
             above = world.targets[i].copy()
             above[2] = scene.FLOOR_TOP + scene.REST_HEIGHT[obj] + RELEASE_GAP + scene.APPROACH
             q_end, _ = self.arm.ik(q0, above, None, local=local)
-            lift = q0[:7].copy()
             q_lift, _ = self.arm.ik(q0, p_site[0] + np.array([0.0, 0.0, scene.APPROACH]), R_site[0])
             k = 3
             init = np.vstack([_lerp(q0[:7], q_lift, k + 1)[:-1], self._path(q_lift, q_end, T - k, rng if jitter else None)])
-            del lift
             blocks.append(_block("above-target", (obj,), "eq",
                                  pose_fn(self.arm, ("above-target", obj), pos=above, local=local), "post", T))
             blocks.append(_block("upright", (obj,), "ineq", pose_fn(self.arm, ("upright", obj), band=UPRIGHT_BAND),
@@ -266,7 +256,6 @@ class MotionProblems:
             if world.held != i:
                 raise ValueError(f"{action}: the hand holds {world.held and world.names[world.held]!r}, not {obj!r}")
             local = self._held_local(world)
-            c, _, _ = world.object_box(i)
             obj_p = world.obj_pos[i]
             drop = obj_p[2] - (scene.FLOOR_TOP + scene.REST_HEIGHT[obj] + RELEASE_GAP)
             r = PUTDOWN_RELEASE
@@ -282,7 +271,6 @@ class MotionProblems:
                                                                     down=False), "post", T))
             blocks.append(_block("vertical", (obj,), "ineq", pose_fn(self.arm, ("vertical", obj), xy=p_site[0, :2],
                                                              band=PATH_BAND), (1, 0), T))
-            del c
             # the held object is in the hand until the release: the world's boxes then
             # skip it and the hand ignores it after letting go
             coll = self._collision_blocks(world, _with_grip(init, grip), skip_objects=(i,), held_on_floor=True)
@@ -317,12 +305,3 @@ def _lerp(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
 
 def _with_grip(q: np.ndarray, grip: np.ndarray) -> np.ndarray:
     return np.hstack([q, grip[:, None]])
-
-
-def _labelled(fn):
-    """Collision rows labelled ("robot geom or held object", "box or object")."""
-    def wrapped(poses):
-        vals, jac, labels = fn(poses)
-        return vals, jac, labels
-
-    return wrapped

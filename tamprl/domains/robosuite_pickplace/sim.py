@@ -89,16 +89,11 @@ from typing import Sequence
 
 import numpy as np
 
-OBJECT_NAMES = ("milk", "bread", "cereal", "can")  # robosuite's object_to_id order
-OBJECT_SETS: dict[str, list[str]] = {
-    "can": ["can"],
-    "milk": ["milk"],
-    "bread": ["bread"],
-    "cereal": ["cereal"],
-    "cereal,milk": ["cereal", "milk"],
-    "all": ["milk", "bread", "cereal", "can"],
-}
-ROBOTS = ("Sawyer",)
+from tamprl.domains.robosuite_pickplace.config import OBJECTS, ROBOTS
+from tamprl.domains.robosuite_pickplace.config import parse_objects as _parse
+
+OBJECT_NAMES = OBJECTS  # robosuite's object_to_id order
+
 
 # Chosen by tools/bench_joint_tracking.py (2.5 s sine / piecewise-constant joint-velocity
 # profiles on all 7 joints, 2-core machine under load; details in the module doc):
@@ -132,23 +127,9 @@ OPEN, CLOSE = -1.0, 1.0
 
 
 def parse_objects(objects: str | Sequence[str]) -> list[str]:
-    """'can' | 'cereal,milk' | 'all' | ['cereal', 'milk'] -> the object list (ValueError if unknown)."""
-    if isinstance(objects, str):
-        key = ",".join(s.strip().lower() for s in objects.split(",") if s.strip())
-        if key in OBJECT_SETS:
-            return list(OBJECT_SETS[key])
-        names = key.split(",")
-    else:
-        names = [str(s).strip().lower() for s in objects]
-    bad = [n for n in names if n not in OBJECT_NAMES]
-    if bad or not names:
-        raise ValueError(f"unknown object(s) {bad or names!r}; choose from {list(OBJECT_NAMES)} or sets {list(OBJECT_SETS)}")
-    if len(set(names)) != len(names):
-        raise ValueError(f"repeated object in {names!r}")
-    for v in OBJECT_SETS.values():  # canonical order of a known set
-        if sorted(v) == sorted(names):
-            return list(v)
-    raise ValueError(f"unsupported object set {names!r}; supported: {list(OBJECT_SETS)}")
+    """'can' | 'cereal,milk' | 'all' | ['cereal', 'milk'] -> the objects in robosuite's
+    order (ValueError naming an unknown or repeated one)."""
+    return list(_parse(objects if isinstance(objects, str) else ",".join(objects)))
 
 
 def controller_config(kp: float = KP, damping_ratio: float = DAMPING_RATIO) -> dict:

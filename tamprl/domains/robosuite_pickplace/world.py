@@ -7,16 +7,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from tamprl.domains.robosuite_pickplace import scene
-
-
-def quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """(..., 4) wxyz unit quaternions -> (..., 3, 3) rotation matrices."""
-    w, x, y, z = np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+from tamprl.domains.robosuite_pickplace.kinematics import quat_to_mat
 
 
 def mat_to_quat(R: np.ndarray) -> np.ndarray:
