@@ -39,12 +39,24 @@ PAIR_MARGIN = 0.25
 # Collision rows further than this (m) from their clearance stay out of a QP: SCO's step
 # is judged on every row, so one that a step makes active only costs a smaller step.
 INACTIVE_MARGIN = 0.05
+# Another object this close (m, centre to centre in xy) decides the grasp's yaw.
+NEIGHBOUR_XY = 0.12
+# A held object counts as starting beside another when their distance is within the
+# clearance plus this (m): its lift may keep that close.
+BESIDE_MARGIN = 0.02
 # The held object hovers this far above the floor when released.
 RELEASE_GAP = 0.012
 OPEN, CLOSE = -1.0, 1.0
 # How far a straight-down or straight-up path may stray sideways (m), and a carried
 # object's z axis from vertical (about 3 degrees).
 PATH_BAND = 0.004
+# How far a lift may stray sideways (m): room to part from an object the held one
+# starts beside, which rubbing past would topple (the cereal box, the milk carton).
+LIFT_BAND = 0.03
+# How far the grasp may lie from its nominal point (m, per axis; the z axis within as
+# much of vertical): the fingers are 7.9 cm apart around objects 3-5 cm wide, and an
+# exact point costs refinements that miss it by a tenth of a millimetre beside a neighbour.
+GRASP_BAND = 0.002
 UPRIGHT_BAND = 0.05
 
 
@@ -129,17 +141,31 @@ class Grasp:
     approach: np.ndarray  # the site above it
 
 
-def grasp_yaws(world: World, i: int, current_yaw: float) -> list[float]:
-    """The grasp yaws for object i, nearest the hand's current yaw first (each mod pi,
-    the hand being symmetric)."""
+def grasp_yaws(world: World, i: int, current_yaw: float, rng: np.random.Generator | None = None) -> list[float]:
+    """The grasp yaws for object i, best first, each within pi/2 of the hand's (the hand
+    is symmetric). With another object within NEIGHBOUR_XY the fingers had best close
+    across the line to it (they straddle i and would meet the neighbour), else the
+    yaw nearest the hand's; ``rng`` (a retry) adds a random yaw where any will do (the can)."""
     name = world.names[i]
     base = yaw_of(quat_to_mat(world.obj_quat[i]))
     allowed = scene.GRASP_YAWS[name]
-    cands = [current_yaw] if allowed is None else [base + a for a in allowed]
-    out = []
-    for c in cands:
-        c = current_yaw + (c - current_yaw + np.pi / 2) % np.pi - np.pi / 2  # within pi/2 of the hand
-        out.append(c)
+    others = [j for j in range(world.n_objects) if j != i and j != world.held]
+    d = [np.linalg.norm(world.obj_pos[j, :2] - world.obj_pos[i, :2]) for j in others]
+    near = None if not others or min(d) > NEIGHBOUR_XY else world.obj_pos[others[int(np.argmin(d))], :2]
+    across = None if near is None else float(np.arctan2(*(near - world.obj_pos[i, :2])[::-1]) + np.pi / 2)
+    if allowed is None:
+        cands = [current_yaw] if across is None else [across, current_yaw]
+        if rng is not None:
+            cands.append(float(rng.uniform(-np.pi, np.pi)))
+    else:
+        cands = [base + a for a in allowed]
+
+    def wrap(c: float) -> float:
+        return current_yaw + (c - current_yaw + np.pi / 2) % np.pi - np.pi / 2
+
+    out = [wrap(c) for c in cands]
+    if across is not None:  # most across the neighbour first
+        return sorted(out, key=lambda c: -abs(np.sin(c - (across - np.pi / 2))))
     return sorted(out, key=lambda c: abs(c - current_yaw))
 
 
@@ -175,11 +201,15 @@ class MotionProblems:
 
     def _collision_blocks(self, world: World, init: np.ndarray, skip_objects: tuple[int, ...],
                           hand_skip: tuple[int, ...] = (), held_on_floor: bool = False,
-                          when="mid") -> list[ConstraintBlock]:
+                          lift_steps: int = 0) -> list[ConstraintBlock]:
         """No collision of the arm (and a held object) with the bins and the objects but
         ``skip_objects``; the hand also ignores ``hand_skip`` (an object it grasps or
         releases), and with ``held_on_floor`` the held object the bin floors (a put-down
-        lowers it onto one). Rows are pruned once from ``init``."""
+        lowers it onto one). Over the first ``lift_steps`` (a straight lift) the held
+        object may stay as close to the objects it starts beside as it starts: sliding
+        up along a neighbour does not part them until it is clear of the top, and the
+        start's allowance (``ConstraintBlock.forgiving_start``) fades within one step.
+        Rows are pruned once from ``init``."""
         T = len(init)
         boxes = self.arm.bin_boxes + self._object_boxes(world, skip_objects)
         held = self._held_box(world)
@@ -194,15 +224,25 @@ class MotionProblems:
             g_held = model.group_index(held.name)
             floors = {b for b, h in enumerate(boxes.half) if b < len(self.arm.bin_boxes) and h[2] == 0.02}
             pairs = pairs[np.array([not (g == g_held and b in floors) for g, b in pairs], bool)]
-        times, alphas = _window(when, T)
-        a = alphas[:, None]
-        samples = (1 - a) * init[times, :7] + a * init[np.minimum(times + 1, T - 1), :7]
-        pairs = model.prune_pairs(samples, PAIR_MARGIN, pairs)
-        if len(pairs) == 0:
-            return []
-        fn = model.constraint(pairs, clearance=self.clearance, dof=8)
-        # rows labelled (robot geom or held object, bin box or object): failure_fluents reads them
-        return [ConstraintBlock("collision-free", (), "ineq", fn, times, alphas)]
+        windows = [("mid", pairs)]
+        if lift_steps and held is not None:
+            g_held = model.group_index(held.name)
+            d0 = model.values(init[:1, :7], pairs)[0]
+            beside = (pairs[:, 0] == g_held) & (d0 < self.clearance + BESIDE_MARGIN)
+            beside &= np.array([b >= len(self.arm.bin_boxes) for b in pairs[:, 1]])
+            if beside.any():
+                windows = [((0, lift_steps + 1), pairs[~beside]), ((lift_steps, 0), pairs)]
+        blocks = []
+        for when, rows in windows:
+            times, alphas = _window(when, T)
+            a = alphas[:, None]
+            samples = (1 - a) * init[times, :7] + a * init[np.minimum(times + 1, T - 1), :7]
+            rows = model.prune_pairs(samples, PAIR_MARGIN, rows)
+            if len(rows):
+                # rows labelled (robot geom or held object, bin box or object): failure_fluents reads them
+                fn = model.constraint(rows, clearance=self.clearance, dof=8)
+                blocks.append(ConstraintBlock("collision-free", (), "ineq", fn, times, alphas))
+        return blocks
 
     # -- the problems --
     def problem(self, world: World, action: str, rng: np.random.Generator | None, attempt: int) -> TrajectoryProblem:
@@ -216,11 +256,15 @@ class MotionProblems:
         blocks: list[ConstraintBlock] = []
         grip = np.full(T, OPEN if world.held is None else CLOSE)
         if name in ("moveto", "grasp"):
-            yaws = grasp_yaws(world, i, hand_yaw)
+            yaws = grasp_yaws(world, i, hand_yaw, rng if jitter else None)
             yaw = yaws[int(rng.integers(len(yaws)))] if jitter else yaws[0]
             gr = grasp_for(world, i, yaw)
             if name == "moveto":
-                q_end, _ = self.arm.ik(q0, gr.approach, site_rotation(yaw))
+                # the hand is symmetric: of yaw and yaw + pi, the one the arm reaches best
+                # (the wrist's joint limit can rule one out)
+                sols = [self.arm.ik(q0, gr.approach, site_rotation(y)) + (y,) for y in (yaw, yaw + np.pi)]
+                q_end, _, yaw = min(sols, key=lambda s: (round(s[1], 3), np.abs(s[0] - q0[:7]).max()))
+                gr = grasp_for(world, i, yaw)
                 init = self._path(q0[:7], q_end, T, rng if jitter else None)
                 blocks.append(_block("approach", (obj,), "eq",
                                      pose_fn(self.arm, ("approach", obj), pos=gr.approach,
@@ -230,8 +274,8 @@ class MotionProblems:
                 q_end, _ = self.arm.ik(q0, gr.pos, site_rotation(hand_yaw))
                 init = _lerp(q0[:7], q_end, T)
                 grip[-1] = CLOSE
-                blocks.append(_block("at-grasp", (obj,), "eq", pose_fn(self.arm, ("at-grasp", obj), pos=gr.pos),
-                                     "post", T))
+                blocks.append(_block("at-grasp", (obj,), "ineq", pose_fn(self.arm, ("at-grasp", obj), pos=gr.pos,
+                                                                         band=GRASP_BAND), "post", T))
                 blocks.append(_block("vertical", (obj,), "ineq", pose_fn(self.arm, ("vertical", obj), xy=gr.pos[:2],
                                                                          band=PATH_BAND), (1, 0), T))
                 coll = self._collision_blocks(world, _with_grip(init, grip), skip_objects=(i,))
@@ -250,7 +294,7 @@ class MotionProblems:
             blocks.append(_block("upright", (obj,), "ineq", pose_fn(self.arm, ("upright", obj), band=UPRIGHT_BAND),
                                  (1, 0), T))
             blocks.append(_block("lift", (obj,), "ineq", pose_fn(self.arm, ("lift", obj), xy=p_site[0, :2], down=False,
-                                                         band=PATH_BAND), (1, k + 1), T))
+                                                         band=LIFT_BAND), (1, k + 1), T))
             coll = self._collision_blocks(world, _with_grip(init, grip), skip_objects=(i,))
         else:  # putdown
             if world.held != i:

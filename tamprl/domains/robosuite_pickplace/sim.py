@@ -124,6 +124,8 @@ SAWYER_V_MAX = np.array([1.74, 1.328, 1.957, 1.957, 3.485, 3.485, 4.545])
 
 GRIP_SITE = "gripper0_right_grip_site"
 OPEN, CLOSE = -1.0, 1.0
+# Control steps a reset scene settles for (0.75 s at 20 Hz; see reset_scene).
+SETTLE_STEPS = 15
 
 
 def parse_objects(objects: str | Sequence[str]) -> list[str]:
@@ -267,6 +269,14 @@ def reset_scene(env, objects: str | Sequence[str], seed: int) -> dict:
         env.sim.forward()
         obs = env._get_observations(force_update=True)
     env._tamprl_objects = [n for n in OBJECT_NAMES if n in names]
+    # Let the scene settle, the arm held still and the gripper opening (robosuite resets
+    # its command to half-closed): the sampler drops objects from a few mm up, and boxes
+    # turned at random can overlap (its test uses a radius smaller than their
+    # half-diagonal), so the first steps push them centimetres apart. Planning from the
+    # settled state, not the sampled one.
+    hold = JointVelocityAction.for_env(env)
+    for _ in range(SETTLE_STEPS):
+        obs, _, _, _ = env.step(hold(np.zeros(7), OPEN))
     return obs
 
 
