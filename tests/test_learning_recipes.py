@@ -12,6 +12,14 @@ from tamprl.recipes import RecipeError, load_recipe
 SMOKE = "recipes/pickplace2d/smoke.yaml"
 
 
+def test_every_robosuite_recipe_loads():
+    paths = sorted(Path("recipes/robosuite").rglob("*.yaml"))
+    assert paths
+    for p in paths:
+        r = load_recipe(p)  # raises RecipeError naming the file and key on a bad one
+        assert r.domain_name == "robosuite-pickplace" and r.domain.object_names, p
+
+
 def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():
     """Each file under recipes/pickplace2d/ is a valid recipe (a typo in one an
     experiment extends would only show at its launch), and a variant changes only what
