@@ -23,6 +23,14 @@ EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSOLVABLE, EXIT_UNSOLVED, EXIT_EXECUTION_FAILED =
 EXIT_NO_SUPERVISION = 6
 
 
+class _RobosuiteImportNoise(logging.Filter):
+    NOTES = ("No private macro file", "It is recommended to use a private macro", "To setup, run:",
+             "Could not import robosuite_models", "Could not load the mink-based", "Loading controller configuration")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(self.NOTES)
+
+
 def _quiet_libraries() -> None:
     """The program's own choices, made where it starts (a library import makes none):
     MuJoCo's headless GL backend, and TorchRL's INFO lines off stdout (they are not
@@ -32,6 +40,9 @@ def _quiet_libraries() -> None:
     configure_headless_gl()
     os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")  # read by torchrl/_utils.py when it is imported
     os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")  # its handler's stream; worker processes inherit both
+    # robosuite's import-time notes (no private macro file, no robosuite_models, no mink
+    # whole-body IK: none of which this project uses) and its controller INFO lines
+    logging.getLogger("robosuite_logs").addFilter(_RobosuiteImportNoise())
     log = logging.getLogger("torchrl")  # and where torchrl is already imported
     log.setLevel(logging.WARNING)
     for handler in log.handlers:
