@@ -11,7 +11,10 @@ from tamprl.domains.robosuite_pickplace.symbolic import SCHEMA_NAMES
 
 ARM = slice(0, 7)  # joint angles (rad)
 FINGERS = slice(7, 9)  # the two finger slides (m)
-PER_OBJECT = 12  # site->object translation (3, world), rotation (6: two columns of R_site^T R_obj), object->target (3)
+# per object: site->object translation in the grip site's frame (3), rotation (6: two
+# columns of R_site^T R_obj), object->target displacement in the world frame (3). The
+# hand-frame translation is what a grasp needs the same wherever the object lies.
+PER_OBJECT = 12
 SLOTS = ("obj",)
 IGNORE = -1
 
@@ -32,7 +35,8 @@ def encode(q: np.ndarray, fingers: np.ndarray, site_pos: np.ndarray, site_rot: n
     out = np.zeros(obs_dim(n), np.float32)
     out[ARM], out[FINGERS] = q, fingers
     rel = np.einsum("ji,njk->nik", site_rot, obj_rot)  # R_site^T R_obj, (n, 3, 3)
-    per = np.concatenate([obj_pos - site_pos, rel[:, :, 0], rel[:, :, 1], targets - obj_pos], axis=1)
+    local = (obj_pos - site_pos) @ site_rot  # R_site^T (p_obj - p_site), row-wise
+    per = np.concatenate([local, rel[:, :, 0], rel[:, :, 1], targets - obj_pos], axis=1)
     out[9:] = per.ravel()
     return out
 
@@ -41,7 +45,7 @@ def decode_objects(obs: np.ndarray, n_objects: int, site_pos: np.ndarray, site_r
     """(object positions (n, 3), rotations (n, 3, 3)) from an observation and the site's
     pose (the domain's kinematics gives it from the joint angles)."""
     per = np.asarray(obs[9:], np.float64).reshape(n_objects, PER_OBJECT)
-    pos = site_pos + per[:, :3]
+    pos = site_pos + per[:, :3] @ site_rot.T
     c0, c1 = per[:, 3:6], per[:, 6:9]
     c0 = c0 / np.linalg.norm(c0, axis=1, keepdims=True)
     c1 = c1 - (c1 * c0).sum(1, keepdims=True) * c0
