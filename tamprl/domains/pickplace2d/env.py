@@ -10,10 +10,11 @@ import mujoco
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.data import Bounded, Unbounded
 from torchrl.envs import EnvBase
 
 from tamprl.data import keys
+from tamprl.data.episode_specs import episode_entries, set_episode_specs
 from tamprl.rendering import make_renderer
 from tamprl.seeds import training_problem_seed
 from tamprl.domains.pickplace2d import geometry as geo
@@ -113,25 +114,13 @@ class PickPlace2DEnv(EnvBase):
         self._scene_option = mujoco.MjvOption()
         self._scene_option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False  # no LIDAR rays in the picture
         pixel_spec = {keys.PIXELS: Bounded(0, 255, (pixel_size, pixel_size, 3), dtype=torch.uint8)} if pixels else {}
-        self.observation_spec = Composite(
-            {
-                **pixel_spec,
-                keys.OBSERVATION: Unbounded((obs_dim(n_objects),), dtype=torch.float32),
-                keys.LIDAR: Bounded(0.0, geo.LIDAR_RANGE, (geo.LIDAR_BEAMS,), dtype=torch.float32),
-                keys.GOAL: Unbounded((goal_dim(n_objects),), dtype=torch.float32),
-                keys.PROBLEM_SEED: Unbounded((1,), dtype=torch.int64),
-                "step_count": Unbounded((1,), dtype=torch.int64),
-                keys.SUCCESS: Categorical(2, (1,), dtype=torch.bool),
-            }
-        )
-        self.state_spec = Composite({keys.PROBLEM_SEED: Unbounded((1,), dtype=torch.int64)})
+        set_episode_specs(self, {
+            **pixel_spec,
+            keys.OBSERVATION: Unbounded((obs_dim(n_objects),), dtype=torch.float32),
+            keys.LIDAR: Bounded(0.0, geo.LIDAR_RANGE, (geo.LIDAR_BEAMS,), dtype=torch.float32),
+            keys.GOAL: Unbounded((goal_dim(n_objects),), dtype=torch.float32),
+        })
         self.action_spec = Bounded(-1.0, 1.0, (4,), dtype=torch.float32)
-        self.reward_spec = Unbounded((1,), dtype=torch.float32)
-        self.full_done_spec = Composite(
-            done=Categorical(2, (1,), dtype=torch.bool),
-            terminated=Categorical(2, (1,), dtype=torch.bool),
-            truncated=Categorical(2, (1,), dtype=torch.bool),
-        )
         self._set_seed(seed)
         self.problem: PickPlaceProblem | None = None
         self._steps = 0
@@ -251,13 +240,8 @@ class PickPlace2DEnv(EnvBase):
             keys.OBSERVATION: torch.from_numpy(self.observation_vector(obj_pos)),
             keys.LIDAR: torch.from_numpy(self.sim.lidar().astype(np.float32)),
             keys.GOAL: self._goal_t.clone(),
-            keys.PROBLEM_SEED: self._seed_t.clone(),
-            "step_count": torch.tensor([self._steps]),
-            keys.SUCCESS: torch.tensor([success]),
             **({keys.PIXELS: torch.from_numpy(self.render())} if self._renderer is not None else {}),
-            "done": torch.tensor([success or truncated]),
-            "terminated": torch.tensor([success]),
-            "truncated": torch.tensor([truncated]),
+            **episode_entries(self._seed_t, self._steps, success, truncated),
         }
         if reward is not None:
             out["reward"] = torch.tensor([reward], dtype=torch.float32)

@@ -12,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.data import Bounded, Unbounded
 from torchrl.envs import EnvBase
 
 from tamprl.data import keys
+from tamprl.data.episode_specs import episode_entries, set_episode_specs
 from tamprl.domains.robosuite_pickplace import features as F
 from tamprl.domains.robosuite_pickplace import scene
 from tamprl.domains.robosuite_pickplace import sim as S
@@ -42,22 +43,12 @@ class RoboSuitePickPlaceEnv(EnvBase):
         self.rs = S.make_robosuite_env(",".join(self.objects), seed=0, render_size=self.pixel_size)
         self.adapter = S.JointVelocityAction.for_env(self.rs)
         pixel_spec = {keys.PIXELS: Bounded(0, 255, (pixel_size, pixel_size, 3), dtype=torch.uint8)} if pixels else {}
-        self.observation_spec = Composite({
+        set_episode_specs(self, {
             **pixel_spec,
             keys.OBSERVATION: Unbounded((F.obs_dim(n),), dtype=torch.float32),
             keys.GOAL: Bounded(0.0, 1.0, (n,), dtype=torch.float32),
-            keys.PROBLEM_SEED: Unbounded((1,), dtype=torch.int64),
-            "step_count": Unbounded((1,), dtype=torch.int64),
-            keys.SUCCESS: Categorical(2, (1,), dtype=torch.bool),
         })
-        self.state_spec = Composite({keys.PROBLEM_SEED: Unbounded((1,), dtype=torch.int64)})
         self.action_spec = Bounded(-1.0, 1.0, (8,), dtype=torch.float32)
-        self.reward_spec = Unbounded((1,), dtype=torch.float32)
-        self.full_done_spec = Composite(
-            done=Categorical(2, (1,), dtype=torch.bool),
-            terminated=Categorical(2, (1,), dtype=torch.bool),
-            truncated=Categorical(2, (1,), dtype=torch.bool),
-        )
         self._set_seed(seed)
         self.problem = None
         self._steps = 0
@@ -135,15 +126,11 @@ class RoboSuitePickPlaceEnv(EnvBase):
     def _observe(self, reward: float | None) -> TensorDictBase:
         success = self.succeeded()
         truncated = (not success) and self._steps >= self.max_steps
+        seed = torch.tensor([-1 if self.problem.seed is None else int(self.problem.seed)])
         out = {
             keys.OBSERVATION: torch.from_numpy(self.observation_vector()),
             keys.GOAL: torch.from_numpy(self._goal.copy()),
-            keys.PROBLEM_SEED: torch.tensor([-1 if self.problem.seed is None else int(self.problem.seed)]),
-            "step_count": torch.tensor([self._steps]),
-            keys.SUCCESS: torch.tensor([success]),
-            "done": torch.tensor([success or truncated]),
-            "terminated": torch.tensor([success]),
-            "truncated": torch.tensor([truncated]),
+            **episode_entries(seed, self._steps, success, truncated),
         }
         if self.pixel_size:
             out[keys.PIXELS] = torch.from_numpy(self.render())
