@@ -5,10 +5,12 @@ domain."""
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torchrl.data import Categorical, Composite, Unbounded
 
 from tamprl.data import keys
+from tamprl.seeds import training_problem_seed
 
 
 def set_episode_specs(env, observation: dict) -> None:
@@ -39,3 +41,14 @@ def episode_entries(seed: torch.Tensor, steps: int, success: bool, truncated: bo
         "terminated": torch.tensor([success]),
         "truncated": torch.tensor([truncated]),
     }
+
+
+def reset_seed(tensordict, rng: np.random.Generator) -> int:
+    """The problem seed a reset asks for (a ``problem_seed`` entry >= 0), else a fresh
+    training seed from ``rng`` (never one of evaluation's)."""
+    if tensordict is not None and keys.PROBLEM_SEED in tensordict.keys():
+        s = int(tensordict[keys.PROBLEM_SEED].reshape(-1)[0])
+        if s >= 0:
+            return s
+    return training_problem_seed(rng)
+

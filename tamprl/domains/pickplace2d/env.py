@@ -14,9 +14,8 @@ from torchrl.data import Bounded, Unbounded
 from torchrl.envs import EnvBase
 
 from tamprl.data import keys
-from tamprl.data.episode_specs import episode_entries, set_episode_specs
+from tamprl.data.episode_specs import episode_entries, reset_seed, set_episode_specs
 from tamprl.rendering import make_renderer
-from tamprl.seeds import training_problem_seed
 from tamprl.domains.pickplace2d import geometry as geo
 from tamprl.domains.pickplace2d.sim import TRACK_SPEED_MARGIN, PickPlaceSim
 from tamprl.domains.pickplace2d.symbolic import check_object_count, object_names, target_names
@@ -131,12 +130,7 @@ class PickPlace2DEnv(EnvBase):
         self._rng = np.random.default_rng(seed)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        seed = None
-        if tensordict is not None and keys.PROBLEM_SEED in tensordict.keys():
-            s = int(tensordict[keys.PROBLEM_SEED].reshape(-1)[0])
-            seed = s if s >= 0 else None
-        if seed is None:
-            seed = training_problem_seed(self._rng)  # never one of evaluation's seeds
+        seed = reset_seed(tensordict, self._rng)
         self.reset_to(sample_problem(self.n_objects, seed, self.goal_sizes, self.targets))
         return self._observe(reward=None)
 

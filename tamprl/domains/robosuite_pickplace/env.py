@@ -16,12 +16,11 @@ from torchrl.data import Bounded, Unbounded
 from torchrl.envs import EnvBase
 
 from tamprl.data import keys
-from tamprl.data.episode_specs import episode_entries, set_episode_specs
+from tamprl.data.episode_specs import episode_entries, reset_seed, set_episode_specs
 from tamprl.domains.robosuite_pickplace import features as F
 from tamprl.domains.robosuite_pickplace import scene
 from tamprl.domains.robosuite_pickplace import sim as S
 from tamprl.domains.robosuite_pickplace.execute import robosuite_action
-from tamprl.seeds import training_problem_seed
 
 # Control steps per object in an episode (a refined plan executes in ~100 per object).
 STEPS_PER_OBJECT = 160
@@ -60,12 +59,7 @@ class RoboSuitePickPlaceEnv(EnvBase):
         self._rng = np.random.default_rng(seed)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        seed = None
-        if tensordict is not None and keys.PROBLEM_SEED in tensordict.keys():
-            s = int(tensordict[keys.PROBLEM_SEED].reshape(-1)[0])
-            seed = s if s >= 0 else None
-        if seed is None:
-            seed = training_problem_seed(self._rng)
+        seed = reset_seed(tensordict, self._rng)
         S.reset_scene(self.rs, ",".join(self.objects), seed)
         self._start(self.domain.problem_from_scene(self.rs, seed, self.evaluation))
         return self._observe(None)
