@@ -79,7 +79,7 @@ class ArmModel:
         """Joints putting the grip site (or a point ``local`` in its frame) at ``pos``
         with rotation ``rot`` (None: only the z axis down), from ``q0``; returns
         (q, residual). Damped least squares on our own batched kinematics: mink's IK
-        is a QP per step through qpsolvers, ~100x the cost of these 7x6 solves, and
+        is a QP per step through qpsolvers (a solver setup each) where this is one 6x6 solve, and
         this runs for every motion problem and attempt."""
         q = np.clip(np.asarray(q0, float)[:7].copy(), self.q_low, self.q_high)
         local = np.zeros(3) if local is None else np.asarray(local, float)
