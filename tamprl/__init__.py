@@ -9,7 +9,12 @@ __version__ = "0.1.0"
 
 
 def load_policy(checkpoint):
-    """(policy, recipe) from a run's checkpoint or a shipped policy file."""
+    """A run's checkpoint or a shipped policy file, ready to act in its domain's own
+    simulator API (:class:`tamprl.loaded_policy.LoadedPolicy`): ``env_kwargs``,
+    ``reset()``, ``act(observation)``, ``max_steps``; ``.module`` and ``.recipe`` are
+    the TorchRL policy and the recipe it was trained with."""
     from tamprl.training.checkpoints import load_policy as _load
 
-    return _load(checkpoint)
+    module, recipe = _load(checkpoint)
+    domain = recipe.make_domain()
+    return domain.native_policy(module, recipe)

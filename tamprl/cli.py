@@ -281,8 +281,9 @@ def _eval_main(argv: list[str]) -> int:
     if args.json:  # strict JSON: no NaN (mean_length when nothing succeeded)
         print(json.dumps({k: (None if isinstance(v, float) and v != v else v) for k, v in out.items()}))
     else:
+        others = "".join(f", {k} {100 * v:.1f}%" for k, v in res.measures.items())
         print(
-            f"{args.checkpoint}: success {100 * res.success_rate:.1f}% over {res.episodes} episodes, "
+            f"{args.checkpoint}: success {100 * res.success_rate:.1f}% over {res.episodes} episodes{others}, "
             f"distance reduced {res.distance_reduced:.1f}%, mean length {res.mean_length:.1f}"
         )
     return EXIT_OK

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -17,6 +17,9 @@ class EvalResult:
     distance_reduced: float  # percent reduction of the domain's goal distance
     mean_length: float  # over successful episodes
     episodes: int
+    # the domain's other success measures (``Domain.episode_measures``), each the share
+    # of episodes that met it (robosuite: the authors' 0.12 m test)
+    measures: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {
@@ -24,6 +27,7 @@ class EvalResult:
             "distance_reduced": self.distance_reduced,
             "mean_length": self.mean_length,
             "episodes": self.episodes,
+            **{f"{k}_rate": v for k, v in self.measures.items()},
         }
 
     def as_row(self) -> dict:
@@ -70,7 +74,7 @@ def evaluate(policy, domain, episodes: int, seed: int, progress: bool = False, p
     # episode without TensorDicts (and, for a failure analysis, the same trace).
     light = fast and hasattr(policy, "act") and not pixels
     env = domain.make_env(seed=seed, pixels=pixels, pixel_size=pixel_size, evaluation=True)
-    succ, reduced, lengths = 0, [], []
+    succ, reduced, lengths, measured = 0, [], [], {}
     for i in tqdm(range(episodes), desc="eval", leave=False, disable=not progress):
         td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed + i])))
         d0 = env.initial_distance()
@@ -88,12 +92,14 @@ def evaluate(policy, domain, episodes: int, seed: int, progress: bool = False, p
         if not ok and on_failure is not None:
             on_failure(trace, env.problem)
         reduced.append(100.0 * (d0 - env.goal_distance()) / max(d0, 1e-9))
+        for k, v in domain.episode_measures(env).items():
+            measured[k] = measured.get(k, 0) + bool(v)
         if ok:
             lengths.append(steps)
         if run_log is not None and i < log_rollouts:
             run_log.log_rollout("evaluator", seed + i, ok, steps, points, weights_version)
     return EvalResult(succ / episodes, float(np.mean(reduced)), float(np.mean(lengths)) if lengths else float("nan"),
-                      episodes)
+                      episodes, {k: n / episodes for k, n in measured.items()})
 
 
 def _advance_episode(domain, env, policy, td, trace: bool = False) -> tuple[bool, np.ndarray, EpisodeTrace | None]:

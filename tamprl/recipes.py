@@ -122,6 +122,11 @@ class ExplorationConfig:
     requests_per_episode: int = 2  # Q_task requests one rollout may make (keeps base problems in the mix)
     max_queue: int = 8  # requests are only pushed while Q_task holds fewer (negatives are always kept)
     stuck_steps: int = 40  # a rollout whose action holds its postcondition this long without a switch ends
+    # A switch counts as delayed (a negative and a request) only once the running action's
+    # postconditions have held for more than this many steps. 0: from the first step (2D,
+    # where a grasp closes at once); robosuite's postconditions hold for a few steps while
+    # the fingers close and the arm settles, which its expert spends in the same action.
+    delay_steps: int = 0
     # Monitored rollouts per refined plan, at most (0: no limit): on a small machine the
     # exploration nodes would otherwise take the cores the motion nodes plan on.
     episodes_per_plan: float = 1.0
@@ -466,6 +471,8 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
     if ex.stall_steps < 0 or ex.stall_distance <= 0:
         bad("exploration.stall_steps", f"exploration.stall_steps must be >= 0 and exploration.stall_distance > 0, "
                                        f"got {ex.stall_steps} and {ex.stall_distance}")
+    if ex.delay_steps < 0:
+        bad("exploration.delay_steps", f"exploration.delay_steps must be >= 0, got {ex.delay_steps}")
     if ex.push_tolerance < 0 or ex.push_backup < 0:
         bad("exploration.push_tolerance", f"exploration.push_tolerance and exploration.push_backup must be >= 0, got "
                                           f"{ex.push_tolerance} and {ex.push_backup}")

@@ -314,3 +314,27 @@ def test_the_numpy_step_loop_explores_as_env_step_does(node_with):
                 assert torch.allclose(neg_a[k], neg_b[k], atol=1e-3), k
             else:
                 assert torch.equal(neg_a[k], neg_b[k]), k
+
+
+def _always_grasp(policy):
+    """π_hi's type head forced to say moveto-and-grasp: after a grasp it never moves on."""
+    with torch.no_grad():
+        policy.task_policy.trunk[-1].bias[features.SCHEMA_INDEX["moveto-and-grasp"]] += 100.0
+
+
+def test_delay_steps_tolerates_a_late_switch(node_with):
+    """A switch is delayed (a negative and a request) only once the postcondition has held
+    for more than exploration.delay_steps steps; the rollout itself is the same."""
+    delayed = {0: 0, 1000: 0}
+    for seed in (3, 5, 21):  # grasps that complete, then π_hi stays
+        problem = sample_problem(2, seed)
+        stats = {}
+        for delay in delayed:
+            node, q, _ = node_with(_always_grasp, delay_steps=delay, stuck_steps=20)
+            node.explore(node.policy(), problem)
+            reasons = [q.pop().reason for _ in range(q.size())]
+            delayed[delay] += node.stats["delayed"]
+            assert (node.stats["delayed"] > 0) == ("delayed" in reasons)
+            stats[delay] = {k: v for k, v in node.stats.items() if k not in ("delayed", "negatives", "requests")}
+        assert stats[0] == stats[1000]  # the same rollout either way
+    assert delayed[0] >= 2 and delayed[1000] == 0

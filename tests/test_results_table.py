@@ -60,3 +60,18 @@ def test_plot_runs_reads_run_dirs_histories_and_checkpoints(tmp_path):
     bad = subprocess.run([sys.executable, str(ROOT / "tools/plot_runs.py"), str(tmp_path / "nothing"), "--out",
                           str(out)], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode != 0 and "give a run directory, a history .json or a checkpoint .pt" in bad.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.results
+def test_results_robosuite_reports_both_measures_beside_the_paper(tmp_path):
+    out = tmp_path / "rs"
+    cmd = [sys.executable, str(ROOT / "tools/results_robosuite.py"), "assets/checkpoints/robosuite/can.pt",
+           "--episodes", "2", "--out", str(out)]
+    subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True)
+    (row,) = json.loads(out.with_suffix(".json").read_text())
+    assert row["objects"] == "can" and row["episodes"] == 2 and 0 <= row["within_12cm_rate"] <= 1
+    assert row["curve"] and row["curve_plans"]  # from the checkpoint's training history
+    md = out.with_suffix(".md").read_text()
+    assert "| tamp-feedback | all | full | - (88%; >= 92%)" in md  # a cell not trained yet keeps the paper's figure
+    assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

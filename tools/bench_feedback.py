@@ -1,16 +1,19 @@
 """Benchmark motion feedback: SCO cold against SCO warm-started from π_lo (paper 3.3).
 
-For N sampled problems, each action of the cold TAMP solution is refined twice from the
-same start state: from the domain's straight-line initialization (cold), and from a
-rollout of the checkpoint's π_lo in MuJoCo, resampled to the horizon, with the
+For N sampled problems of the checkpoint's domain, each action of the cold TAMP solution
+is refined twice from the same start state: from the domain's own initialization (cold),
+and from the domain's rollout of the checkpoint's π_lo (``Domain.policy_warm_start``:
+MuJoCo in 2D, the kinematic rollout in robosuite), resampled to the horizon, with the
 rollout-deviation cost (warm). Refinement time is SCO's; the rollout's own time is
-reported beside it, with the same rollout through the torch modules (the reference of
-the NumPy π_lo the rollout runs, :mod:`tamprl.domains.pickplace2d.motion_numpy`). The table gives per-action medians by schema and the median over
-problems of a problem's whole refinement (the sum over its actions); ``speedup`` in
-the JSON is the latter, ``speedup_per_action`` the former. The paper reports 2x
-(RoboSuite) and 2.6x (RoboDesk).
+reported beside it, and ``net`` is cold / (warm + rollout): the whole cost of a refined
+plan with feedback. In 2D the same rollout also runs through the torch modules (the
+reference of the NumPy π_lo it runs, :mod:`tamprl.domains.pickplace2d.motion_numpy`).
+The table gives per-action medians by schema and the median over problems of a
+problem's whole refinement (the sum over its actions); ``speedup`` and ``net_speedup``
+in the JSON are the latter. The paper reports 2x (RoboSuite) and 2.6x (RoboDesk).
 
     python tools/bench_feedback.py --checkpoint assets/checkpoints/pickplace2d/2obj-nofeedback.pt --problems 20 [--json]
+    python tools/bench_feedback.py --checkpoint assets/checkpoints/robosuite/cereal-milk.pt --problems 20
 """
 
 from __future__ import annotations
@@ -35,7 +38,6 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", required=True)
     ap.add_argument("--problems", type=int, default=20)
-    ap.add_argument("--objects", type=int, default=None, help="default: the checkpoint's")
     ap.add_argument("--seed", type=int, default=3_000_000, help="first problem seed")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -44,23 +46,22 @@ def main() -> None:
 
     small_net_cpu_mode()
 
-    from tamprl.domains.pickplace2d.warm_start import PolicyWarmStart
-    from tamprl.domains.pickplace2d.world import sample_problem
     from tamprl.tamp.run import make_solver
     from tamprl.tamp.solver import TAMPStats
     from tamprl.training.checkpoints import load_policy
 
     policy, recipe = load_policy(args.checkpoint)
-    trained = recipe.domain.objects
-    n = args.objects or trained
-    if n != trained:
-        raise SystemExit(f"{args.checkpoint}: trained for {trained} objects; π_lo's inputs fix that count")
-    solver = make_solver(recipe.make_domain())  # the recipe's planner settings (domain.clearance)
-    warm = PolicyWarmStart(policy, n)
-    warm_torch = PolicyWarmStart(policy, n, numpy=False)
+    domain = recipe.make_domain()
+    solver = make_solver(domain)  # the recipe's planner settings (domain.clearance)
+    warm = domain.policy_warm_start(policy)
+    if warm is None:
+        raise SystemExit(f"{args.checkpoint}: domain {domain.name} has no motion-feedback rollout (policy_warm_start)")
+    # 2D's rollout runs a NumPy copy of π_lo; the same rollout through the torch modules is its reference
+    warm_torch = type(warm)(policy, domain.config.objects, numpy=False) if getattr(warm, "step_numpy", None) else None
+    n = len(getattr(domain, "objects", ())) or domain.config.objects
     rows = []
     for seed in tqdm(range(args.seed, args.seed + args.problems), desc="problems", disable=args.json):
-        problem = sample_problem(n, seed)
+        problem = domain.sample_problem(seed, evaluation=True)
         sol = solver.solve(problem, seed=seed)
         world = solver.domain.initial_world(problem)
         for step in sol.steps:
@@ -73,8 +74,9 @@ def main() -> None:
             path = warm(world, step.action)
             row["rollout_s"] = time.perf_counter() - t
             t = time.perf_counter()
-            warm_torch(world, step.action)
-            row["rollout_torch_s"] = time.perf_counter() - t
+            if warm_torch is not None:
+                warm_torch(world, step.action)
+            row["rollout_torch_s"] = time.perf_counter() - t if warm_torch is not None else float("nan")
             s = TAMPStats()
             t = time.perf_counter()
             hot, _ = solver.refine(world, step.action, np.random.default_rng(seed), s, reference=path, init=path)
@@ -88,6 +90,7 @@ def main() -> None:
             "actions": len(rs),
             "median_cold_ms": 1000 * med("cold_s"), "median_warm_ms": 1000 * med("warm_s"),
             "speedup": med("cold_s") / max(med("warm_s"), 1e-12),
+            "net_speedup": med("cold_s") / max(med("warm_s") + med("rollout_s"), 1e-12),
             "iterations_without": med("cold_it"), "iterations_with": med("warm_it"),
             "solved_without": float(np.mean([r["cold_ok"] for r in rs])),
             "solved_with": float(np.mean([r["warm_ok"] for r in rs])),
@@ -103,26 +106,30 @@ def main() -> None:
             p[k] += r[k]
     problems = list(per_problem.values())
 
-    print(f"# motion feedback, {n} objects, {args.problems} problems (seeds {args.seed}..), checkpoint {args.checkpoint}")
-    print(f"{'schema':<18}{'actions':>8}{'cold ms':>9}{'warm ms':>9}{'speedup':>9}{'it cold':>9}{'it warm':>9}"
+    print(f"# motion feedback, {domain.name}, {n} objects, {args.problems} problems (seeds {args.seed}..), "
+          f"checkpoint {args.checkpoint}; net = cold / (warm + rollout)")
+    print(f"{'schema':<18}{'actions':>8}{'cold ms':>9}{'warm ms':>9}{'speedup':>9}{'net':>8}{'it cold':>9}{'it warm':>9}"
           f"{'ok cold':>9}{'ok warm':>9}{'rollout ms':>12}{'torch ms':>10}{'numpy':>8}")
     groups = {s: [r for r in rows if r["schema"] == s] for s in dict.fromkeys(r["schema"] for r in rows)}
     groups["all"] = rows
     for name, rs in groups.items():
         m = summary(rs)
         print(f"{name:<18}{m['actions']:>8}{m['median_cold_ms']:>9.1f}{m['median_warm_ms']:>9.1f}{m['speedup']:>8.2f}x"
+              f"{m['net_speedup']:>7.2f}x"
               f"{m['iterations_without']:>9.1f}{m['iterations_with']:>9.1f}{m['solved_without']:>9.2f}"
               f"{m['solved_with']:>9.2f}{m['median_rollout_ms']:>12.1f}{m['median_rollout_torch_ms']:>10.1f}"
               f"{m['median_rollout_torch_ms'] / max(m['median_rollout_ms'], 1e-9):>7.2f}x")
     pmed = lambda k: statistics.median(p[k] for p in problems)  # noqa: E731
     print(f"{'per problem':<18}{len(problems):>8}{1000 * pmed('cold_s'):>9.1f}{1000 * pmed('warm_s'):>9.1f}"
-          f"{pmed('cold_s') / max(pmed('warm_s'), 1e-12):>8.2f}x{'':>36}{1000 * pmed('rollout_s'):>12.1f}"
+          f"{pmed('cold_s') / max(pmed('warm_s'), 1e-12):>8.2f}x"
+          f"{pmed('cold_s') / max(pmed('warm_s') + pmed('rollout_s'), 1e-12):>7.2f}x{'':>36}{1000 * pmed('rollout_s'):>12.1f}"
           f"{1000 * pmed('rollout_torch_s'):>10.1f}{pmed('rollout_torch_s') / max(pmed('rollout_s'), 1e-12):>7.2f}x")
     if args.json:
         out = summary(rows)
         out["speedup_per_action"] = out.pop("speedup")
         # The headline: a problem's refinement (all its actions), median over problems.
         out["speedup"] = pmed("cold_s") / max(pmed("warm_s"), 1e-12)
+        out["net_speedup"] = pmed("cold_s") / max(pmed("warm_s") + pmed("rollout_s"), 1e-12)
         out["median_problem_cold_ms"] = 1000 * pmed("cold_s")
         out["median_problem_warm_ms"] = 1000 * pmed("warm_s")
         out["median_problem_rollout_ms"] = 1000 * pmed("rollout_s")

@@ -22,11 +22,12 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
-import hashlib  # noqa: E402
-import json  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+from results_common import (  # noqa: E402  (tools/ is on sys.path when run)
+    finish_success_axes, reused, save_figure, sha256, write_table)
 
 # Paper table 1 (state observations): (success %, distance reduced %) per object count.
 PAPER = {
@@ -92,14 +93,15 @@ def main() -> None:
             "label": label, "checkpoint": path, "objects": n, **ev.to_dict(),
             "train_min": round(state.get("elapsed", 0.0) / 60.0, 1),
             "curve": [(h["wall_s"] / 60.0, h["success_rate"]) for h in history if "success_rate" in h],
-            "eval_s": round(time.perf_counter() - t, 1), **settings, "sha256": _sha256(path),
+            "eval_s": round(time.perf_counter() - t, 1), **settings, "sha256": sha256(path),
         })
         print(f"{label:<16} {n} obj  success {100 * ev.success_rate:5.1f}%  "
               f"distance reduced {ev.distance_reduced:5.1f}%  ({path})", flush=True)
 
     out = Path(args.out)
     if args.reuse:
-        rows = _reused(out.with_suffix(".json"), rows, {**settings, "episodes": args.episodes}) + rows
+        rows = reused(out.with_suffix(".json"), rows, {**settings, "episodes": args.episodes},
+                      lambda r: (r.get("label"), r.get("objects"))) + rows
     counts = sorted({r["objects"] for r in rows})
     measured = {r["label"] for r in rows}
     # the paper's conditions in ORDER, then other labels by name, then rows of paper figures only:
@@ -122,45 +124,9 @@ def main() -> None:
             else:
                 cells += [f"- ({ps})", f"- ({pd})", "-"]
         lines.append(f"| {lab} | " + " | ".join(cells) + " |")
-    table = "\n".join(lines)
-    print(table)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".md").write_text(table + "\n")
-    tmp = out.with_suffix(".json.tmp")  # --reuse reads it back: never leave half a file
-    tmp.write_text(json.dumps(rows, indent=1))
-    os.replace(tmp, out.with_suffix(".json"))
+    write_table(out, "\n".join(lines), rows)
     _plot(rows, counts, out.with_suffix(".png"))
     print(f"wrote {out.with_suffix('.md')}, {out.with_suffix('.json')}, {out.with_suffix('.png')}")
-
-
-def _sha256(path: str) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def _reused(path: Path, fresh: list[dict], settings: dict) -> list[dict]:
-    """The rows of an earlier ``path`` to keep beside ``fresh``: cells not evaluated now,
-    evaluated with ``settings``, whose checkpoint is still the file it was."""
-    if not path.exists():
-        print(f"--reuse: no {path} yet; the table has only the checkpoints given")
-        return []
-    try:
-        old = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise SystemExit(f"--reuse: {path} is not JSON ({e}); delete it or run without --reuse") from None
-    taken = {(r["label"], r["objects"]) for r in fresh}
-    kept = []
-    for r in old:
-        where = f"{path}: {r.get('label')} at {r.get('objects')} objects ({r.get('checkpoint')})"
-        if (r.get("label"), r.get("objects")) in taken:
-            continue
-        differs = [k for k, v in settings.items() if r.get(k) != v]
-        if differs:
-            print(f"--reuse: dropped {where}: {', '.join(f'{k} {r.get(k)!r} not {settings[k]!r}' for k in differs)}")
-        elif not Path(r["checkpoint"]).exists() or _sha256(r["checkpoint"]) != r.get("sha256"):
-            print(f"--reuse: dropped {where}: the checkpoint file is missing or changed since")
-        else:
-            kept.append(r)
-    return kept
 
 
 def _plot(rows, counts, path: Path) -> None:
@@ -175,15 +141,8 @@ def _plot(rows, counts, path: Path) -> None:
             if r["objects"] == n and r["curve"]:
                 t, s = zip(*r["curve"])
                 ax.plot(t, [100 * v for v in s], "o-", ms=3, label=f"{r['label']} ({100 * r['success_rate']:.1f}%)")
-        ax.set_title(f"{n} object{'s' if n > 1 else ''}", fontsize=9)
-        ax.set_xlabel("wall-clock minutes (2 cores)")
-        ax.set_ylabel("validation success %")
-        ax.set_ylim(-2, 102)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, title="held-out success", title_fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        finish_success_axes(ax, f"{n} object{'s' if n > 1 else ''}", "wall-clock minutes (2 cores)")
+    save_figure(fig, path)
 
 
 if __name__ == "__main__":

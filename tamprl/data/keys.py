@@ -1,6 +1,7 @@
 """The one place TensorDict key names live (DESIGN.md)."""
 
 OBSERVATION = "observation"  # state vector
+STATE = "state"  # the true state vector, where the observation is noisy (the expert plans from it)
 LIDAR = "lidar"
 PIXELS = "pixels"
 GOAL = "goal"

@@ -239,6 +239,28 @@ class Domain(ABC):
         """The attention the expert labels rows with (the hard-coded module)."""
         return self.policy_inputs().attention(observation, task, params, goal)
 
+    def episode_measures(self, env) -> dict[str, bool]:
+        """Success measures besides the env's own ``success``, read at an episode's end
+        (``tamprl eval`` reports each as a rate)."""
+        return {}
+
+    def can_start_from(self, world) -> bool:
+        """Whether the simulator can be put in ``world`` (``set_scene``): the exploration
+        node asks for plans only from such states, since a motion node executes them."""
+        return True
+
+    def native_policy(self, module, recipe):
+        """``tamprl.load_policy``'s object: the policy in the domain's own simulator API.
+        Default: the domain's TorchRL env (``LoadedPolicy``)."""
+        from tamprl.loaded_policy import LoadedPolicy
+
+        return LoadedPolicy(module, recipe, self)
+
+    def env_kwargs(self, evaluation: bool = False) -> dict:
+        """Plain-data keyword arguments of the domain's own simulator env, what a script
+        builds it from (2D: ``PickPlace2DEnv``; robosuite: ``robosuite.make``)."""
+        raise NotImplementedError(f"{type(self).__name__} does not list its env's arguments")
+
     def policy_warm_start(self, policy):
         """``warm(world, action) -> path | None``: a π_lo rollout for motion feedback,
         or None where the domain has none."""

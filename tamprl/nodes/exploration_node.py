@@ -77,6 +77,7 @@ class ExplorationNode:
         # tools/bench_exploration.py; the same rollout)
         self.fast = True
         self.stats = {"episodes": 0, "successes": 0, "negatives": 0, "requests": 0, "dropped": 0, "abandoned": 0,
+                      "unsettable": 0,  # requests from states the simulator cannot be set to (Domain.can_start_from)
                       PRECONDITION: 0, PREMATURE: 0, DELAYED: 0, UNFINISHED: 0, COLLISION: 0,
                       RECOVERY: 0, STALLED: 0}
 
@@ -230,9 +231,10 @@ class ExplorationNode:
                 request(PREMATURE, trusted)
                 negative(PREMATURE, proposal)
             elif proposal == current and done:
-                negative(DELAYED, current)
-                request(DELAYED, world)
                 stuck += 1
+                if stuck > cfg.delay_steps:  # within delay_steps the expert would still be in it
+                    negative(DELAYED, current)
+                    request(DELAYED, world)
                 if stuck >= cfg.stuck_steps:
                     break
             task, params = vocab.label(current)
@@ -259,7 +261,9 @@ class ExplorationNode:
         if self.q_task.size() >= cfg.max_queue:
             self.stats["dropped"] += len(requests)
             requests = []  # the planners are behind: keep the negatives, skip the requests
-        for reason, world in requests:
+        settable = [(reason, world) for reason, world in requests if dom.can_start_from(world)]
+        self.stats["unsettable"] += len(requests) - len(settable)
+        for reason, world in settable:
             sub = dom.subproblem(problem, world)
             pushed += bool(self.q_task.push(0, TaskRequest(sub, world.copy(), origin="explore", reason=reason)))
         if negatives:

@@ -132,8 +132,11 @@ class ExpertPolicy(TensorDictModuleBase):
         return out
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        # the batch flattened, key by key (a TensorDict reshape costs more than the rest of a step)
-        obs = tensordict.get(keys.OBSERVATION)
+        # the batch flattened, key by key (a TensorDict reshape costs more than the rest of a step);
+        # the true state where the env makes the policies' observations noisy
+        obs = tensordict.get(keys.STATE, None)
+        if obs is None:
+            obs = tensordict.get(keys.OBSERVATION)
         obs = obs.reshape(-1, obs.shape[-1]).cpu().numpy()
         goal = tensordict.get(keys.GOAL).reshape(len(obs), -1).cpu().numpy()
         steps = tensordict.get("step_count").reshape(-1).cpu().numpy()
@@ -155,7 +158,8 @@ class ExpertPolicy(TensorDictModuleBase):
             task[b], params[b] = t, p
         task_t = torch.from_numpy(task)
         params_t = torch.from_numpy(params)
-        att = self.domain.expert_attention(torch.from_numpy(obs), task_t, params_t, torch.from_numpy(goal))
+        seen = tensordict.get(keys.OBSERVATION).reshape(len(obs), -1)  # what the policies see
+        att = self.domain.expert_attention(seen, task_t, params_t, torch.from_numpy(goal))
         shape = tensordict.batch_size
         executed = self.perturb(action)
         tensordict.set(keys.EXPERT_ACTION, torch.from_numpy(action).reshape(*shape, A))

@@ -98,12 +98,12 @@ class TAMPSolver:
         for attempt in range(self.config.attempts):
             problem = self.domain.motion_problem(world, action, rng, attempt)
             if attempt == 0 and init is not None:
-                problem.init = self.domain.warm_init(world, action, init, len(problem.init))
+                problem.init = self._keep_fixed(problem, self.domain.warm_init(world, action, init, len(problem.init)))
             if reference is not None:
                 # The deviation cost compares against the same bent rollout SCO starts from.
                 same = reference is init and attempt == 0
-                problem.reference = (problem.init.copy() if same
-                                     else self.domain.warm_init(world, action, reference, len(problem.init)))
+                problem.reference = (problem.init.copy() if same else self._keep_fixed(
+                    problem, self.domain.warm_init(world, action, reference, len(problem.init))))
             result = self.sco.solve(problem)
             stats.refinements += 1
             iterations += result.iterations
@@ -118,6 +118,15 @@ class TAMPSolver:
         top = "; ".join(str(v) for v in violations[:3]) or result.message
         stats.failures.append(f"{action}: {top}")
         return None, violations
+
+    @staticmethod
+    def _keep_fixed(problem, warm: np.ndarray) -> np.ndarray:
+        """A warm start with the problem's fixed entries kept: SCO holds those at their
+        init value, so a rollout must not replace them (robosuite's gripper schedule:
+        a rollout's open hand would otherwise be a grasp that never closes)."""
+        if problem.fixed is None:
+            return warm
+        return np.where(problem.fixed, problem.init, warm)
 
     def refine_actions(self, world, extra: frozenset[str], actions, rng: np.random.Generator, stats: TAMPStats,
                        prefix: list, warm_start=None, deadline: float | None = None, on_step=None) -> Refinement:

@@ -277,9 +277,13 @@ class PickPlace2DDomain(Domain):
     def make_env(self, seed: int = 0, pixels: bool = False, pixel_size: int = 80, evaluation: bool = False):
         from tamprl.domains.pickplace2d.env import PickPlace2DEnv
 
+        return PickPlace2DEnv(seed=seed, pixels=pixels, pixel_size=pixel_size, **self.env_kwargs(evaluation))
+
+    def env_kwargs(self, evaluation: bool = False) -> dict:
+        """``PickPlace2DEnv(**kwargs)``'s problem settings."""
         cfg = self.config.for_evaluation() if evaluation else self.config
-        return PickPlace2DEnv(cfg.objects, seed=seed, pixels=pixels, pixel_size=pixel_size, reward=cfg.reward,
-                              goal_sizes=tuple(cfg.goal_sizes), targets=cfg.targets)
+        return {"n_objects": cfg.objects, "reward": cfg.reward, "goal_sizes": tuple(cfg.goal_sizes),
+                "targets": cfg.targets}
 
     def world_from_env(self, env) -> World:
         return World.from_sim(env.sim, env.problem.world.targets)

@@ -46,6 +46,10 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     eval_goal_sizes: list[int] = field(default_factory=list)
     # how far beyond touching plans keep the arm, gripper and held object off the scene (m)
     clearance: float = 0.01
+    # the paper's all-noisy condition: Gaussian noise on every entry of the policies'
+    # observation, its standard deviation this fraction of the entry's range over initial
+    # scenes (0.01 in the paper). The expert still plans from the true state.
+    observation_noise: float = 0.0
 
     @property
     def object_names(self) -> tuple[str, ...]:
@@ -59,6 +63,8 @@ class RoboSuitePickPlaceConfig(DomainConfig):
             names = parse_objects(self.objects)
         except ValueError as exc:
             raise DomainConfigError(f"domain.objects: {exc}") from None
+        if not 0.0 <= self.observation_noise < 1.0:
+            bad("observation_noise", "must lie in [0, 1) (a fraction of each entry's initial range)")
         if self.robot not in ROBOTS:
             bad("robot", f"must be one of {', '.join(ROBOTS)} (the arm the paper's RoboSuite runs use)")
         for key in ("goal_sizes", "eval_goal_sizes"):

@@ -32,8 +32,14 @@ NEAR_XY = 0.03
 # A closed hand holds an object whose body is this close to the grip site.
 HELD_DIST = 0.06
 # The fingers count as closed below this gap between the slides' positions (m): open
-# 0.042, around a can 0.01, closed on nothing -0.024.
-CLOSED_GAP = 0.03
+# 0.0224 (robosuite's GRIP at rest open), around the can 0.0113, the milk 0.0015-0.004,
+# the bread -0.002-0.002, the cereal -0.007, closed on nothing -0.024. (It was 0.03, above
+# the open gap: every hand counted as closed, so an object within HELD_DIST of an open
+# hand was "held". Planning never met it; the execution monitor did, in grasp descents.)
+CLOSED_GAP = 0.018
+# moveto has arrived when the grip site is this close to the approach point (m): where
+# the expert's moveto ends (the monitor's postcondition; the planner's "near" is wider).
+ARRIVED = 0.02
 
 
 @lru_cache(maxsize=None)
@@ -192,8 +198,16 @@ class RoboSuitePickPlaceDomain(Domain):
     def postconditions_hold(self, world: World, action: str) -> bool:
         name, obj = parse_action(action)
         facts = self.fluents(world)
+        if name == "moveto" and not self._at_approach(world, obj):
+            return False
         return {"moveto": f"(near {obj})", "grasp": f"(holding {obj})", "moveholding": f"(over-target {obj})",
                 "putdown": f"(at-target {obj})"}[name] in facts and (name != "putdown" or world.held is None)
+
+    def _at_approach(self, world: World, obj: str) -> bool:
+        i = world.index(obj)
+        p, _ = self.arm.site(world.robot[:7])
+        point = world.obj_pos[i] + np.array([0.0, 0.0, scene.GRASP_HEIGHT[obj] + scene.APPROACH])
+        return bool(np.linalg.norm(p[0] - point) < ARRIVED)
 
     def initial_world(self, problem: RoboSuiteProblem) -> World:
         return problem.world.copy()
@@ -229,6 +243,14 @@ class RoboSuitePickPlaceDomain(Domain):
         for o, p, q in zip(w.names, w.obj_pos, w.obj_quat):
             sim.set_object_pose(env, o, p, q)
 
+    def episode_measures(self, env) -> dict[str, bool]:
+        return {"within_12cm": env.within_12cm()}  # the authors' test, beside robosuite's bin test
+
+    def can_start_from(self, world: World) -> bool:
+        # set_scene cannot put an object in the hand: set at its pose, it would fall out,
+        # and the plan from there would teach a carry with an empty hand
+        return world.held is None
+
     def subproblem(self, problem: RoboSuiteProblem, world: World) -> RoboSuiteProblem:
         return RoboSuiteProblem(world, problem.goal, problem.seed)
 
@@ -259,6 +281,24 @@ class RoboSuitePickPlaceDomain(Domain):
         from tamprl.domains.robosuite_pickplace.video import record
 
         return record(self, run.problem, run.solution.steps, path, size, fps or sim.CONTROL_FREQ)
+
+    def policy_warm_start(self, policy):
+        from tamprl.domains.robosuite_pickplace.warm_start import PolicyWarmStart
+
+        return PolicyWarmStart(policy, self)
+
+    def native_policy(self, module, recipe):
+        from tamprl.domains.robosuite_pickplace.plain import RoboSuitePolicy
+
+        return RoboSuitePolicy(module, recipe, self)
+
+    def env_kwargs(self, evaluation: bool = False) -> dict:
+        """``robosuite.make(**kwargs)``: the env a policy for this object set acts in."""
+        from tamprl.domains.robosuite_pickplace import sim
+        from tamprl.domains.robosuite_pickplace.env import STEPS_PER_OBJECT
+        from tamprl.domains.robosuite_pickplace.plain import native_env_kwargs
+
+        return native_env_kwargs(self.objects, sim.SETTLE_STEPS + STEPS_PER_OBJECT * len(self.objects))
 
     def tracker(self, step, observation: np.ndarray, goal: np.ndarray):
         from tamprl.domains.robosuite_pickplace.tracking import StepTracker
@@ -315,14 +355,21 @@ class RoboSuitePickPlaceDomain(Domain):
                                 lambda a: F.label(objs, a), lambda t, p: F.action_name(objs, t, p), object_slot=0)
 
     def policy_inputs(self):
+        import torch
+
         from tamprl.domains.base import PolicyInputs
         from tamprl.domains.robosuite_pickplace import features as F
 
         n = len(self.objects)
+        obs, goal = F.input_scales(n), torch.ones(n)  # the goal is a 0/1 flag per object
         return PolicyInputs(
             task_keys=(keys.OBSERVATION, keys.GOAL),
             motion_keys=(keys.OBSERVATION,),
             flat_keys=(keys.OBSERVATION, keys.GOAL),
             attention=lambda o, t, p, g: F.attention(o, t, p, n),
             attention_dim=F.ATTENTION_DIM,
+            task_scales=[obs, goal],
+            motion_scales=[obs],
+            flat_scales=[obs, goal],
+            recompute_attention=True,  # buffers keep the observation; the attention follows the scales
         )

@@ -42,8 +42,11 @@ class RoboSuitePickPlaceEnv(EnvBase):
         self.rs = S.make_robosuite_env(",".join(self.objects), seed=0, render_size=self.pixel_size)
         self.adapter = S.JointVelocityAction.for_env(self.rs)
         pixel_spec = {keys.PIXELS: Bounded(0, 255, (pixel_size, pixel_size, 3), dtype=torch.uint8)} if pixels else {}
+        self.noise = F.noise_scales(domain, self.objects) if domain.config.observation_noise > 0 else None
+        state_spec = {keys.STATE: Unbounded((F.obs_dim(n),), dtype=torch.float32)} if self.noise is not None else {}
         set_episode_specs(self, {
             **pixel_spec,
+            **state_spec,
             keys.OBSERVATION: Unbounded((F.obs_dim(n),), dtype=torch.float32),
             keys.GOAL: Bounded(0.0, 1.0, (n,), dtype=torch.float32),
         })
@@ -57,6 +60,7 @@ class RoboSuitePickPlaceEnv(EnvBase):
     # -- TorchRL hooks --
     def _set_seed(self, seed: int | None) -> None:
         self._rng = np.random.default_rng(seed)
+        self._noise_rng = np.random.default_rng(None if seed is None else [int(seed), 1])
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         seed = reset_seed(tensordict, self._rng)
@@ -121,8 +125,11 @@ class RoboSuitePickPlaceEnv(EnvBase):
         success = self.succeeded()
         truncated = (not success) and self._steps >= self.max_steps
         seed = torch.tensor([-1 if self.problem.seed is None else int(self.problem.seed)])
+        state = self.observation_vector()
+        seen = state if self.noise is None else (state + self._noise_rng.normal(0.0, 1.0, state.shape) * self.noise).astype(np.float32)
         out = {
-            keys.OBSERVATION: torch.from_numpy(self.observation_vector()),
+            **({} if self.noise is None else {keys.STATE: torch.from_numpy(state)}),
+            keys.OBSERVATION: torch.from_numpy(seen),
             keys.GOAL: torch.from_numpy(self._goal.copy()),
             **episode_entries(seed, self._steps, success, truncated),
         }

@@ -17,8 +17,19 @@ TRACK_SPEED = 0.8
 ACTION_SCALE = 1.0
 # Feedback (1/s) pulling the commanded velocity toward the reference where the arm lags.
 FEEDBACK = 4.0
-# Control steps the gripper gets to open or close (robosuite's command moves 0.2 a step).
+# Control steps the gripper gets to open or close, at most (robosuite's command moves 0.2
+# a step). Given the fingers, a wait ends as soon as they stop (see StepProgram).
 GRIPPER_STEPS = 10
+# A closing wait ends once the fingers, having moved FINGERS_MOVED (m) since it began, moved
+# less than FINGERS_STILL in a control step, after at least GRIPPER_MIN_STEPS of it. Then
+# the next action starts from that state: a policy's π_hi learns the switch from what it
+# sees (the fingers at rest on the object) instead of from a clock it cannot see. With a fixed 10-step wait, the last grasp rows and the first
+# moveholding rows were the same state, and a can policy stood holding the can forever.
+# An opening hand keeps its 10 steps: it opens slowly (0.2-0.3 mm a step, so each row is a
+# new state) and a retreat before it is open drags the object out of the bin.
+FINGERS_STILL = 3e-4
+FINGERS_MOVED = 1e-3
+GRIPPER_MIN_STEPS = 3
 # Extra steps a step may take to settle on its last waypoint, and how close is arrived (rad).
 SETTLE_STEPS = 15
 ARRIVED = 0.01
@@ -50,19 +61,31 @@ class StepProgram:
                 self.phases.append((np.repeat(traj[t:t + 1, :7], GRIPPER_STEPS, axis=0), float(grip[t])))
                 start = t
         self.phases.append((retime(traj[start:, :7], dt), float(grip[-1])))
+        self.waits = {2 * i + 1 for i in range(len(self.phases) // 2)}  # the phases that are gripper waits
         self.phase, self.k, self.settle = 0, 0, 0
         self.final = traj[-1, :7]
         self.done = False
+        self._fingers: np.ndarray | None = None
+        self._wait_start: np.ndarray | None = None  # the fingers when the current wait began
 
     @property
     def target(self) -> np.ndarray:
         ref, _ = self.phases[self.phase]
         return ref[min(self.k, len(ref) - 1)]
 
-    def command(self, q: np.ndarray) -> np.ndarray | None:
-        """(joint velocities, gripper) for the arm at ``q``, or None when done."""
+    def command(self, q: np.ndarray, fingers: np.ndarray | None = None) -> np.ndarray | None:
+        """(joint velocities, gripper) for the arm at ``q``, or None when done. With the
+        finger positions, a gripper wait ends when they come to rest."""
+        last, self._fingers = self._fingers, None if fingers is None else np.asarray(fingers, float)
         while True:
             ref, g = self.phases[self.phase]
+            if self.phase in self.waits and g > 0 and self._fingers is not None:  # a closing hand
+                if self.k == 0:
+                    self._wait_start = self._fingers
+                elif (last is not None and self.k >= GRIPPER_MIN_STEPS
+                      and np.max(np.abs(self._fingers - self._wait_start)) > FINGERS_MOVED
+                      and np.max(np.abs(self._fingers - last)) < FINGERS_STILL):
+                    self.k = len(ref) - 1  # the fingers moved and are at rest: the wait is over
             if self.k < len(ref) - 1:
                 v = (ref[self.k + 1] - ref[self.k]) / self.dt + FEEDBACK * (ref[self.k] - q)
                 self.k += 1
@@ -120,7 +143,7 @@ def execute_steps(env, steps, goal, render=None, max_steps: int = 100000) -> Exe
     for step in steps:
         prog = StepProgram(step.traj, dt)
         while n < max_steps:
-            cmd = prog.command(S.arm_q(env))
+            cmd = prog.command(S.arm_q(env), S.gripper_q(env))
             if cmd is None:
                 break
             env.step(robosuite_action(adapter, normalized(cmd)))

@@ -16,6 +16,13 @@ FINGERS = slice(7, 9)  # the two finger slides (m)
 # hand-frame translation is what a grasp needs the same wherever the object lies.
 PER_OBJECT = 12
 SLOTS = ("obj",)
+# Per-entry input scales, so that what a decision turns on is of order 1 at the network's
+# input: a finger closing moves 0.01-0.02 m (x25), a grasp needs the hand within a cm of
+# its pose (x10 on the translation), targets lie within ~0.5 m (x5). Under the uniform
+# 0.1 of the 2D networks, the same buffers taught a can policy 5% held-out success; these
+# scales taught it 65% (offline, 344 expert episodes, 8000 steps).
+JOINT_SCALE, FINGER_SCALE, TRANSLATION_SCALE, ROTATION_SCALE, TARGET_SCALE = 1.0, 25.0, 10.0, 1.0, 5.0
+OBJECT_SCALES = (TRANSLATION_SCALE,) * 3 + (ROTATION_SCALE,) * 6 + (TARGET_SCALE,) * 3
 IGNORE = -1
 
 
@@ -26,6 +33,11 @@ def obs_dim(n_objects: int) -> int:
 def object_block(n_objects: int, i: int) -> slice:
     start = 9 + PER_OBJECT * i
     return slice(start, start + PER_OBJECT)
+
+
+def input_scales(n_objects: int) -> torch.Tensor:
+    """The observation's per-entry scales (see OBJECT_SCALES)."""
+    return torch.tensor((JOINT_SCALE,) * 7 + (FINGER_SCALE,) * 2 + OBJECT_SCALES * n_objects, dtype=torch.float32)
 
 
 def encode(q: np.ndarray, fingers: np.ndarray, site_pos: np.ndarray, site_rot: np.ndarray, obj_pos: np.ndarray,
@@ -69,7 +81,45 @@ ATTENTION_DIM = PER_OBJECT
 
 def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int) -> torch.Tensor:
     """(..., 12): the action's object's block of the observation (where it is from the
-    hand, how it is turned, how far from its target): what π_lo's control networks need."""
+    hand, how it is turned, how far from its target), scaled like the observation: what
+    π_lo's control networks need."""
     per = observation[..., 9:9 + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
     i = params[..., 0].clamp(0, n_objects - 1).long()
-    return torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
+    block = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
+    return block * torch.tensor(OBJECT_SCALES, dtype=block.dtype)
+
+
+# Seeded scenes whose observations give each entry's initial range (the all-noisy condition).
+RANGE_SCENES = 50
+
+
+def initial_ranges(objects: tuple[str, ...], scenes: int = RANGE_SCENES) -> np.ndarray:
+    """Each observation entry's range (max - min) over ``scenes`` seeded initial scenes."""
+    from tamprl.domains.robosuite_pickplace import scene as SC
+    from tamprl.domains.robosuite_pickplace import sim as S
+    from tamprl.domains.robosuite_pickplace.world import quat_to_mat
+
+    env = S.make_robosuite_env(",".join(objects), seed=0)
+    targets = np.array([SC.TARGETS[o] for o in objects])
+    rows = []
+    for seed in range(scenes):
+        S.reset_scene(env, ",".join(objects), 10_000_000 + seed)
+        p, R = S.eef_pose(env)
+        poses = [S.object_pose(env, o) for o in objects]
+        rows.append(encode(S.arm_q(env), S.gripper_q(env), p, R, np.array([q for q, _ in poses]),
+                           quat_to_mat(np.array([w for _, w in poses])), targets))
+    env.close()
+    rows = np.array(rows)
+    return rows.max(0) - rows.min(0)
+
+
+_RANGES: dict = {}
+
+
+def noise_scales(domain, objects: tuple[str, ...]) -> np.ndarray:
+    """The noise's standard deviation per entry: ``domain.observation_noise`` of its
+    initial range (computed once per process and object set)."""
+    key = tuple(objects)
+    if key not in _RANGES:
+        _RANGES[key] = initial_ranges(key)
+    return (domain.config.observation_noise * _RANGES[key]).astype(np.float32)

@@ -72,6 +72,13 @@ APPROACH = 0.12
 GRASP_YAWS = {"milk": (0.0, np.pi / 2), "bread": (0.0, np.pi / 2), "cereal": (np.pi / 2,), "can": None}
 
 
+# The finger slides (m) robosuite's GRIP settles at: open, and closed on each object
+# (tamprl plan runs, seeds 0-2; the milk varies 1-2 mm with the side it is held by). The
+# motion-feedback rollout sees these (it does not simulate the fingers).
+OPEN_FINGERS = (0.0112, -0.0112)
+HELD_FINGERS = {"milk": (0.0025, 0.001), "bread": (0.0, 0.0), "cereal": (-0.0037, 0.0037), "can": (0.0057, -0.0056)}
+
+
 def in_compartment(name: str, pos: np.ndarray) -> bool:
     """robosuite's own bin test for one object (without its gripper-distance part)."""
     (x0, x1), (y0, y1) = COMPARTMENTS[name]

@@ -261,14 +261,7 @@ def reset_scene(env, objects: str | Sequence[str], seed: int) -> dict:
     env.rng = rng
     for s in env.placement_initializer.samplers.values():
         s.rng = rng
-    obs = env.reset()
-    fix_model(env)  # after reset: a hard reset rebuilds the model (no physics step in between)
-    extra = [n for n in OBJECT_NAMES if n not in names]
-    if env.single_object_mode == 0 and extra:
-        env.clear_objects([n.capitalize() for n in extra])
-        env.sim.forward()
-        obs = env._get_observations(force_update=True)
-    env._tamprl_objects = [n for n in OBJECT_NAMES if n in names]
+    obs = after_reset(env, names, env.reset())
     # Let the scene settle, the arm held still and the gripper opening (robosuite resets
     # its command to half-closed): the sampler drops objects from a few mm up, and boxes
     # turned at random can overlap (its test uses a radius smaller than their
@@ -277,6 +270,20 @@ def reset_scene(env, objects: str | Sequence[str], seed: int) -> dict:
     hold = JointVelocityAction.for_env(env)
     for _ in range(SETTLE_STEPS):
         obs, _, _, _ = env.step(hold(np.zeros(7), OPEN))
+    return obs
+
+
+def after_reset(env, names: Sequence[str], obs: dict) -> dict:
+    """What follows every reset: ``fix_model`` (a hard reset rebuilds the model; no physics
+    step in between) and, for a two- or three-object set, robosuite's ``clear_objects`` on
+    the others. Returns the observation."""
+    fix_model(env)
+    extra = [n for n in OBJECT_NAMES if n not in names]
+    if env.single_object_mode == 0 and extra:
+        env.clear_objects([n.capitalize() for n in extra])
+        env.sim.forward()
+        obs = env._get_observations(force_update=True)
+    env._tamprl_objects = [n for n in OBJECT_NAMES if n in names]
     return obs
 
 

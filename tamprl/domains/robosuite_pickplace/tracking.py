@@ -26,5 +26,5 @@ class StepTracker:
         return float(np.max(np.abs(np.asarray(obs[:7]) - self.program.target))) > DEVIATION_LIMIT
 
     def command(self, obs: np.ndarray) -> np.ndarray | None:
-        cmd = self.program.command(np.asarray(obs[:7], np.float64))
+        cmd = self.program.command(np.asarray(obs[:7], np.float64), np.asarray(obs[7:9], np.float64))
         return None if cmd is None else normalized(cmd).astype(np.float32)

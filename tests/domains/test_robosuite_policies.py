@@ -1,0 +1,173 @@
+"""RoboSuite pick-place's learning side: the policies' input scales, grasp labels a policy
+can see, the all-noisy observations, the motion-feedback rollout, and a shipped checkpoint
+driving plain robosuite (``tamprl.load_policy`` + ``robosuite.make``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+import tamprl
+from tamprl.data import keys
+from tamprl.domains import make_domain
+from tamprl.domains.robosuite_pickplace import execute as E
+from tamprl.domains.robosuite_pickplace import features as F
+from tamprl.domains.robosuite_pickplace import sim as S
+from tamprl.domains.robosuite_pickplace.warm_start import WARM_SCHEMAS
+from tamprl.tamp.expert import ExpertPolicy
+from tamprl.tamp.run import make_solver
+from tamprl.tamp.solver import TAMPStats
+
+ROOT = Path(__file__).resolve().parents[2]
+CAN = ROOT / "assets" / "checkpoints" / "robosuite" / "can.pt"
+SEEDS = (1_000_000, 1_000_001, 1_000_002)  # held-out problems; a majority must succeed
+
+
+@pytest.fixture(scope="module")
+def can():
+    return make_domain("robosuite-pickplace", {"objects": "can"})
+
+
+@pytest.fixture(scope="module")
+def can_env(can):
+    env = can.make_env(seed=0, evaluation=True)
+    yield env
+    env.rs.close()
+
+
+def test_input_scales_fit_the_observation_and_the_attention_is_scaled(can, can_env):
+    inputs = can.policy_inputs()
+    td = can_env.reset()
+    obs, goal = td[keys.OBSERVATION], td[keys.GOAL]
+    assert [len(s) for s in inputs.task_scales] == [obs.shape[-1], goal.shape[-1]]
+    assert len(inputs.motion_scales[0]) == obs.shape[-1] == F.obs_dim(1)
+    att = inputs.attention(obs, torch.tensor(0), torch.tensor([0]), goal)
+    assert torch.allclose(att, obs[F.object_block(1, 0)] * torch.tensor(F.OBJECT_SCALES))
+    assert inputs.recompute_attention  # buffers keep the observation, the scaled attention follows it
+
+
+def test_a_grasp_ends_when_the_fingers_rest_on_the_object(can, can_env):
+    """The expert's rows: the grasp's label does not linger on a state that no longer
+    changes (π_hi could not tell it from the next action's first state)."""
+    solver = make_solver(can)
+    td = can_env.reset(can_env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([3])))
+    sol = solver.solve(can_env.problem, seed=3)
+    assert sol.solved
+    obs = td[keys.OBSERVATION].numpy()
+    rows, held = [], []  # (schema, gripper command, fingers); whether the state reads as holding
+    for step in sol.steps:
+        tracker = can.tracker(step, obs, td[keys.GOAL].numpy())
+        while (cmd := tracker.command(obs)) is not None:
+            rows.append((step.action.split()[0][1:], cmd[7], obs[7:9].copy()))
+            held.append(can.problem_from_observation(obs, td[keys.GOAL].numpy(), 3).world.held is not None)
+            td = can_env.step(td.set(keys.ACTION, torch.from_numpy(cmd)))["next"]
+            obs = td[keys.OBSERVATION].numpy()
+    assert can_env.succeeded()
+    closing = [f for name, g, f in rows if name == "grasp" and g > 0]
+    assert 0 < len(closing) < E.GRIPPER_STEPS
+    still = sum(np.max(np.abs(b - a)) < E.FINGERS_STILL for a, b in zip(closing, closing[1:]))
+    assert still <= 1
+    # an open hand over the can holds nothing; the hand that carries it does
+    names = [name for name, _, _ in rows]
+    assert not any(h for (name, g, _), h in zip(rows, held) if name in ("moveto", "grasp") and g <= 0)
+    assert all(h for name, h in zip(names, held) if name == "moveholding")
+
+
+def test_noisy_observations_the_expert_plans_from_the_true_state():
+    domain = make_domain("robosuite-pickplace", {"objects": "can", "observation_noise": 0.01})
+    env = domain.make_env(seed=0)
+    check_env_specs(env)
+    ranges = F.initial_ranges(("can",))
+    diffs = []
+    for seed in range(20):
+        td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed])))
+        diffs.append((td[keys.OBSERVATION] - td[keys.STATE]).numpy())
+    sd = np.std(diffs, axis=0)
+    varied = ranges > 1e-3
+    assert np.all(sd[~varied] < 1e-5)  # an entry that hardly varies gets hardly any noise
+    ratio = sd[varied] / (0.01 * ranges[varied])
+    assert np.all((ratio > 0.4) & (ratio < 2.0)), ratio  # 20 samples of a standard deviation
+    expert = ExpertPolicy(make_solver(domain))
+    successes = 0
+    for seed in SEEDS[:2]:
+        td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed])))
+        roll = env.rollout(env.max_steps, expert, tensordict=td, auto_reset=False, break_when_any_done=True)
+        successes += bool(roll["next", keys.SUCCESS][-1])
+    assert successes >= 1
+    assert domain.config.observation_noise == 0.01
+    with pytest.raises(Exception, match="observation_noise"):
+        make_domain("robosuite-pickplace", {"objects": "can", "observation_noise": 2.0})
+    env.rs.close()
+
+
+@pytest.mark.skipif(not CAN.exists(), reason="no shipped can checkpoint")
+def test_motion_feedback_warm_start_cuts_sco_iterations():
+    policy = tamprl.load_policy(CAN)
+    domain = policy.domain
+    solver = make_solver(domain)
+    warm = domain.policy_warm_start(policy.module)
+    cold_it, warm_it = [], []
+    for seed in (0, 1):
+        problem = domain.sample_problem(seed, evaluation=True)
+        world = domain.initial_world(problem)
+        for step in solver.solve(problem, seed=seed).steps:
+            path = warm(world, step.action)
+            if step.action.split()[0][1:] not in WARM_SCHEMAS:
+                assert path is None  # a cold start where the rollout does not pay
+                world = domain.apply(world, step.action, step.traj)
+                continue
+            assert path is not None and path.shape[1] == 8
+            assert np.allclose(path[0], world.robot)
+            assert np.all(path[:, :7] >= S.SAWYER_Q_LOW) and np.all(path[:, :7] <= S.SAWYER_Q_HIGH)
+            s_cold, s_warm = TAMPStats(), TAMPStats()
+            cold, _ = solver.refine(world, step.action, np.random.default_rng(seed), s_cold)
+            hot, _ = solver.refine(world, step.action, np.random.default_rng(seed), s_warm, reference=path, init=path)
+            assert cold is not None and hot is not None
+            assert np.array_equal(hot.traj[:, 7], cold.traj[:, 7])  # the schema's gripper schedule, not the rollout's
+            cold_it.append(s_cold.sco_iterations)
+            warm_it.append(s_warm.sco_iterations)
+            world = domain.apply(world, step.action, step.traj)
+    assert sum(warm_it) < sum(cold_it)
+
+
+@pytest.mark.skipif(not CAN.exists(), reason="no shipped can checkpoint")
+def test_a_shipped_checkpoint_drives_plain_robosuite():
+    import robosuite
+
+    policy = tamprl.load_policy(CAN)
+    json.dumps(policy.env_kwargs)  # plain data
+    successes = 0
+    for seed in SEEDS:
+        env = robosuite.make(**{**policy.env_kwargs, "seed": seed})
+        obs = env.reset()
+        policy.reset()
+        for _ in range(policy.max_steps):
+            obs, reward, done, info = env.step(policy.act(obs))
+            if env._check_success():
+                break
+        successes += bool(env._check_success())
+        env.close()
+    assert successes >= 2
+    with pytest.raises(KeyError, match="Can_pos"):
+        policy.reset()
+        for _ in range(S.SETTLE_STEPS + 1):
+            policy.act({"robot0_joint_pos": np.zeros(7)})
+
+
+def test_load_policy_gives_the_2d_domain_the_same_entry_point():
+    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+
+    policy = tamprl.load_policy(ROOT / "assets" / "checkpoints" / "pickplace2d" / "1obj.pt")
+    env = PickPlace2DEnv(**policy.env_kwargs, seed=0)
+    successes = 0
+    for seed in SEEDS:
+        td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed])))
+        policy.reset()
+        roll = env.rollout(policy.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
+        successes += bool(roll["next", keys.SUCCESS][-1])
+    assert successes >= 2
