@@ -34,6 +34,13 @@ import torch  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 
+def torch_columns(torch_ms: float, numpy_ms: float) -> str:
+    """The torch reference's columns: its time and the NumPy rollout's gain (2D only)."""
+    if torch_ms != torch_ms:  # no torch reference (nan)
+        return f"{'-':>10}{'-':>8}"
+    return f"{torch_ms:>10.1f}{torch_ms / max(numpy_ms, 1e-9):>7.2f}x"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", required=True)
@@ -117,13 +124,13 @@ def main() -> None:
         print(f"{name:<18}{m['actions']:>8}{m['median_cold_ms']:>9.1f}{m['median_warm_ms']:>9.1f}{m['speedup']:>8.2f}x"
               f"{m['net_speedup']:>7.2f}x"
               f"{m['iterations_without']:>9.1f}{m['iterations_with']:>9.1f}{m['solved_without']:>9.2f}"
-              f"{m['solved_with']:>9.2f}{m['median_rollout_ms']:>12.1f}{m['median_rollout_torch_ms']:>10.1f}"
-              f"{m['median_rollout_torch_ms'] / max(m['median_rollout_ms'], 1e-9):>7.2f}x")
+              f"{m['solved_with']:>9.2f}{m['median_rollout_ms']:>12.1f}"
+              f"{torch_columns(m['median_rollout_torch_ms'], m['median_rollout_ms'])}")
     pmed = lambda k: statistics.median(p[k] for p in problems)  # noqa: E731
     print(f"{'per problem':<18}{len(problems):>8}{1000 * pmed('cold_s'):>9.1f}{1000 * pmed('warm_s'):>9.1f}"
           f"{pmed('cold_s') / max(pmed('warm_s'), 1e-12):>8.2f}x"
           f"{pmed('cold_s') / max(pmed('warm_s') + pmed('rollout_s'), 1e-12):>7.2f}x{'':>36}{1000 * pmed('rollout_s'):>12.1f}"
-          f"{1000 * pmed('rollout_torch_s'):>10.1f}{pmed('rollout_torch_s') / max(pmed('rollout_s'), 1e-12):>7.2f}x")
+          f"{torch_columns(1000 * pmed('rollout_torch_s'), 1000 * pmed('rollout_s'))}")
     if args.json:
         out = summary(rows)
         out["speedup_per_action"] = out.pop("speedup")
