@@ -15,6 +15,8 @@ def load_policy(checkpoint):
     the TorchRL policy and the recipe it was trained with."""
     from tamprl.training.checkpoints import load_policy as _load
 
+    from tamprl.recipes import domain_for_test
+
     module, recipe = _load(checkpoint)
-    domain = recipe.make_domain()
+    domain = domain_for_test(recipe, {})  # what `tamprl eval` tests: full goals, the default targets
     return domain.native_policy(module, recipe)

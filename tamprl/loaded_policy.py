@@ -13,7 +13,8 @@ import torch
 
 class LoadedPolicy:
     """``module``: the trained TensorDictModule; ``recipe``: the recipe it was trained
-    with; ``domain``: its domain, set up for evaluation (full goals)."""
+    with; ``domain``: its domain with the standard test's settings (``tamprl eval``'s:
+    full goals, the default targets)."""
 
     def __init__(self, module, recipe, domain):
         self.module = module

@@ -10,10 +10,10 @@ plan with feedback. In 2D the same rollout also runs through the torch modules (
 reference of the NumPy π_lo it runs, :mod:`tamprl.domains.pickplace2d.motion_numpy`).
 The table gives per-action medians by schema and the median over problems of a
 problem's whole refinement (the sum over its actions); ``speedup`` and ``net_speedup``
-in the JSON are the latter. The paper reports 2x (RoboSuite) and 2.6x (RoboDesk).
+in the JSON are the latter, as ratios of those medians. The paper reports 2x (RoboSuite) and 2.6x (RoboDesk).
 
     python tools/bench_feedback.py --checkpoint assets/checkpoints/pickplace2d/2obj-nofeedback.pt --problems 20 [--json]
-    python tools/bench_feedback.py --checkpoint assets/checkpoints/robosuite/cereal-milk.pt --problems 20
+    python tools/bench_feedback.py --checkpoint runs/rs-cm-motion/checkpoint.pt --problems 20   # a run's checkpoint
 """
 
 from __future__ import annotations

@@ -60,6 +60,14 @@ def condition(recipe) -> str:
     return name + ("-noisy" if recipe.domain.observation_noise > 0 else "")
 
 
+def object_set(recipe) -> str:
+    """The set's name as the paper's cells spell it: can, cereal,milk, all."""
+    from tamprl.domains.robosuite_pickplace.config import OBJECTS, parse_objects
+
+    names = parse_objects(recipe.domain.objects)
+    return "all" if set(names) == set(OBJECTS) else ",".join(sorted(names))
+
+
 def goals(recipe) -> str:
     """'' for full goals, else 'trained -> tested' goal sizes."""
     d = recipe.domain
@@ -116,7 +124,7 @@ def main() -> None:
         state = torch.load(path, weights_only=False)
         by_time, by_plans = curves(state.get("history", []))
         rows.append({
-            "label": label, "checkpoint": path, "objects": ",".join(domain.objects), "goals": test, **ev.to_dict(),
+            "label": label, "checkpoint": path, "objects": object_set(recipe), "goals": test, **ev.to_dict(),
             "train_min": round(state.get("elapsed", 0.0) / 60.0, 1), "refined_plans": by_plans[-1][0] if by_plans else 0,
             "curve": by_time, "curve_plans": by_plans, "eval_s": round(time.perf_counter() - t, 1), **settings,
             "sha256": sha256(path),

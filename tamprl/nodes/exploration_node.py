@@ -168,6 +168,9 @@ class ExplorationNode:
             ``outranks`` takes the last place when they are all taken."""
             if any(r == reason for r, _ in requests):
                 return
+            if not dom.can_start_from(world):  # a motion node could not start there: keep the slot
+                self.stats["unsettable"] += 1
+                return
             if len(requests) < cfg.requests_per_episode:
                 requests.append((reason, world.copy()))
             elif outranks and requests:
@@ -261,9 +264,7 @@ class ExplorationNode:
         if self.q_task.size() >= cfg.max_queue:
             self.stats["dropped"] += len(requests)
             requests = []  # the planners are behind: keep the negatives, skip the requests
-        settable = [(reason, world) for reason, world in requests if dom.can_start_from(world)]
-        self.stats["unsettable"] += len(requests) - len(settable)
-        for reason, world in settable:
+        for reason, world in requests:
             sub = dom.subproblem(problem, world)
             pushed += bool(self.q_task.push(0, TaskRequest(sub, world.copy(), origin="explore", reason=reason)))
         if negatives:

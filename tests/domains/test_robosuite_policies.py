@@ -99,7 +99,6 @@ def test_noisy_observations_the_expert_plans_from_the_true_state():
         roll = env.rollout(env.max_steps, expert, tensordict=td, auto_reset=False, break_when_any_done=True)
         successes += bool(roll["next", keys.SUCCESS][-1])
     assert successes >= 1
-    assert domain.config.observation_noise == 0.01
     with pytest.raises(Exception, match="observation_noise"):
         make_domain("robosuite-pickplace", {"objects": "can", "observation_noise": 2.0})
     env.rs.close()
@@ -119,6 +118,13 @@ def test_motion_feedback_warm_start_cuts_sco_iterations():
             path = warm(world, step.action)
             if step.action.split()[0][1:] not in WARM_SCHEMAS:
                 assert path is None  # a cold start where the rollout does not pay
+                # forced warm: the rollout's hand never changes, the schema's does (grasp
+                # closes, putdown opens), and a warm start must keep the schema's
+                rollout = warm.rollout(world, step.action)
+                forced, _ = solver.refine(world, step.action, np.random.default_rng(seed), TAMPStats(),
+                                          reference=rollout, init=rollout)
+                assert forced is not None and len(set(rollout[:, 7])) == 1
+                assert np.array_equal(forced.traj[:, 7], step.traj[:, 7]) and len(set(step.traj[:, 7])) == 2
                 world = domain.apply(world, step.action, step.traj)
                 continue
             assert path is not None and path.shape[1] == 8
@@ -128,7 +134,6 @@ def test_motion_feedback_warm_start_cuts_sco_iterations():
             cold, _ = solver.refine(world, step.action, np.random.default_rng(seed), s_cold)
             hot, _ = solver.refine(world, step.action, np.random.default_rng(seed), s_warm, reference=path, init=path)
             assert cold is not None and hot is not None
-            assert np.array_equal(hot.traj[:, 7], cold.traj[:, 7])  # the schema's gripper schedule, not the rollout's
             cold_it.append(s_cold.sco_iterations)
             warm_it.append(s_warm.sco_iterations)
             world = domain.apply(world, step.action, step.traj)

@@ -127,6 +127,8 @@ class RoboSuitePolicy(LoadedPolicy):
         self._steps += 1
         if self._steps <= S.SETTLE_STEPS:
             return self._joint(np.zeros(7), S.OPEN)
+        if self._steps == S.SETTLE_STEPS + 1:  # the training env's episode starts here, its reference at the arm
+            self._joint.reset(np.asarray(obs["robot0_joint_pos"]))
         td = TensorDict({keys.OBSERVATION: torch.from_numpy(self.observation(obs)), keys.GOAL: self.goal}, [])
         action = self.module(td)[keys.ACTION].numpy().astype(np.float64)
         return robosuite_action(self._joint, np.clip(action, -1.0, 1.0))

@@ -26,7 +26,8 @@ from tamprl.domains.robosuite_pickplace.world import mat_to_quat, quat_to_mat
 # Control steps a rollout may take per schema, at most (an expert action takes 10-50).
 MAX_STEPS = {"moveto": 80, "grasp": 40, "moveholding": 90, "putdown": 50}
 # The schemas whose refinement starts from the rollout. On 10 can problems (the round-28
-# no-feedback policy) a warm start cut moveto from 27.5 SCO iterations to 3 (100 -> 15 ms)
+# no-feedback policy, the gripper schedule kept; docs/experiments/robosuite.md) a warm
+# start cut moveto from 27.5 SCO iterations to 3 (100 -> 15 ms)
 # and moveholding from 35.5 to 3 (275 -> 27 ms), but not grasp (3 -> 2.5, 8.7 -> 7.7 ms,
 # with a 2 ms rollout) or putdown (3 -> 4, 15 -> 21 ms). Those two are short straight
 # moves the cold start already gets right; their rollouts would only cost time.
