@@ -114,12 +114,7 @@ class RoboSuitePickPlaceEnv(EnvBase):
         return goal_success(self.rs, [self.objects[i] for i in self._goal_idx])[1]
 
     def observation_vector(self) -> np.ndarray:
-        site_p, site_R = S.eef_pose(self.rs)
-        poses = [S.object_pose(self.rs, o) for o in self.objects]
-        from tamprl.domains.robosuite_pickplace.world import quat_to_mat
-
-        return F.encode(S.arm_q(self.rs), S.gripper_q(self.rs), site_p, site_R, np.array([p for p, _ in poses]),
-                        quat_to_mat(np.array([q for _, q in poses])), self._targets)
+        return F.observe(self.rs, self.objects, self._targets)
 
     def _observe(self, reward: float | None) -> TensorDictBase:
         success = self.succeeded()

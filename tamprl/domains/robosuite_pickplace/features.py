@@ -23,6 +23,7 @@ SLOTS = ("obj",)
 # scales taught it 65% (offline, 344 expert episodes, 8000 steps).
 JOINT_SCALE, FINGER_SCALE, TRANSLATION_SCALE, ROTATION_SCALE, TARGET_SCALE = 1.0, 25.0, 10.0, 1.0, 5.0
 OBJECT_SCALES = (TRANSLATION_SCALE,) * 3 + (ROTATION_SCALE,) * 6 + (TARGET_SCALE,) * 3
+_OBJECT_SCALES = torch.tensor(OBJECT_SCALES, dtype=torch.float32)  # built once: attention runs every step
 IGNORE = -1
 
 
@@ -51,6 +52,17 @@ def encode(q: np.ndarray, fingers: np.ndarray, site_pos: np.ndarray, site_rot: n
     per = np.concatenate([local, rel[:, :, 0], rel[:, :, 1], targets - obj_pos], axis=1)
     out[9:] = per.ravel()
     return out
+
+
+def observe(env, objects: tuple[str, ...], targets: np.ndarray) -> np.ndarray:
+    """The observation vector of a robosuite env's current state."""
+    from tamprl.domains.robosuite_pickplace import sim as S
+    from tamprl.domains.robosuite_pickplace.world import quat_to_mat
+
+    site_p, site_R = S.eef_pose(env)
+    poses = [S.object_pose(env, o) for o in objects]
+    return encode(S.arm_q(env), S.gripper_q(env), site_p, site_R, np.array([p for p, _ in poses]),
+                  quat_to_mat(np.array([q for _, q in poses])), targets)
 
 
 def decode_objects(obs: np.ndarray, n_objects: int, site_pos: np.ndarray, site_rot: np.ndarray):
@@ -86,7 +98,7 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     per = observation[..., 9:9 + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
     i = params[..., 0].clamp(0, n_objects - 1).long()
     block = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
-    return block * torch.tensor(OBJECT_SCALES, dtype=block.dtype)
+    return block * _OBJECT_SCALES.to(block.dtype)
 
 
 # Seeded scenes whose observations give each entry's initial range (the all-noisy condition).
@@ -97,17 +109,13 @@ def initial_ranges(objects: tuple[str, ...], scenes: int = RANGE_SCENES) -> np.n
     """Each observation entry's range (max - min) over ``scenes`` seeded initial scenes."""
     from tamprl.domains.robosuite_pickplace import scene as SC
     from tamprl.domains.robosuite_pickplace import sim as S
-    from tamprl.domains.robosuite_pickplace.world import quat_to_mat
 
     env = S.make_robosuite_env(",".join(objects), seed=0)
     targets = np.array([SC.TARGETS[o] for o in objects])
     rows = []
     for seed in range(scenes):
         S.reset_scene(env, ",".join(objects), 10_000_000 + seed)
-        p, R = S.eef_pose(env)
-        poses = [S.object_pose(env, o) for o in objects]
-        rows.append(encode(S.arm_q(env), S.gripper_q(env), p, R, np.array([q for q, _ in poses]),
-                           quat_to_mat(np.array([w for _, w in poses])), targets))
+        rows.append(observe(env, objects, targets))
     env.close()
     rows = np.array(rows)
     return rows.max(0) - rows.min(0)

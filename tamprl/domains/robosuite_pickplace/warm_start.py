@@ -51,10 +51,6 @@ class PolicyWarmStart:
         self.dt = 1.0 / S.CONTROL_FREQ
         self.last_rollout_steps = 0
 
-    def _observation(self, q, fingers, obj_pos, obj_rot) -> np.ndarray:
-        p, R = self.arm.site(q)
-        return F.encode(q, np.asarray(fingers), p[0], R[0], obj_pos, obj_rot, self.targets)
-
     def _site(self, q) -> np.ndarray:
         p, R = self.arm.site(q)
         T = np.eye(4)
@@ -72,10 +68,11 @@ class PolicyWarmStart:
         obj_pos = np.array(world.obj_pos, np.float64)
         obj_rot = quat_to_mat(np.array(world.obj_quat))
         held = world.held
+        fingers = np.asarray(scene.HELD_FINGERS[self.objects[held]] if held is not None else scene.OPEN_FINGERS)
         out = [np.r_[q, grip]]
+        site = self._site(q)  # the grip site's pose, once per step (it places the held object too)
         for _ in range(MAX_STEPS[name]):
-            fingers = scene.HELD_FINGERS[self.objects[held]] if held is not None else scene.OPEN_FINGERS
-            obs = self._observation(q, fingers, obj_pos, obj_rot)
+            obs = F.encode(q, fingers, site[:3, 3], site[:3, :3], obj_pos, obj_rot, self.targets)
             td = TensorDict({keys.OBSERVATION: torch.from_numpy(obs), keys.GOAL: self.goal,
                              keys.TASK: task_t, keys.TASK_PARAMS: params_t}, [])
             a = self.motion(self.attention(td))[keys.ACTION].numpy().astype(np.float64)
@@ -84,8 +81,9 @@ class PolicyWarmStart:
             if name == "putdown" and a[7] <= 0:
                 break  # released: the object stays where it was set down
             q = np.clip(q + self.dt * ACTION_SCALE * np.clip(a[:7], -1.0, 1.0), S.SAWYER_Q_LOW, S.SAWYER_Q_HIGH)
+            site = self._site(q)
             if held is not None:
-                T = self._site(q) @ world.grip
+                T = site @ world.grip
                 obj_pos[held], obj_rot[held] = T[:3, 3], T[:3, :3]
             out.append(np.r_[q, grip])
             if name in ("moveto", "moveholding") and self._arrived(world, name, i, q, obj_pos, obj_rot):
