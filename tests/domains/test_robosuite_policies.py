@@ -53,17 +53,20 @@ def test_input_scales_fit_the_observation_and_the_attention_is_scaled(can, can_e
 
 def test_a_grasp_ends_when_the_fingers_rest_on_the_object(can, can_env):
     """The expert's rows: the grasp's label does not linger on a state that no longer
-    changes (π_hi could not tell it from the next action's first state)."""
+    changes (π_hi could not tell it from the next action's first state), and the
+    observation's finger motion tells a closing grasp from a finished one."""
     solver = make_solver(can)
     td = can_env.reset(can_env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([3])))
     sol = solver.solve(can_env.problem, seed=3)
     assert sol.solved
     obs = td[keys.OBSERVATION].numpy()
-    rows, held = [], []  # (schema, gripper command, fingers); whether the state reads as holding
+    assert np.all(obs[F.FINGER_MOTION] == 0)  # an episode starts at rest
+    rows, held, motion = [], [], []  # (schema, gripper command, fingers); holding?; finger motion
     for step in sol.steps:
         tracker = can.tracker(step, obs, td[keys.GOAL].numpy())
         while (cmd := tracker.command(obs)) is not None:
-            rows.append((step.action.split()[0][1:], cmd[7], obs[7:9].copy()))
+            rows.append((step.action.split()[0][1:], cmd[7], obs[F.FINGERS].copy()))
+            motion.append(obs[F.FINGER_MOTION].copy())
             held.append(can.problem_from_observation(obs, td[keys.GOAL].numpy(), 3).world.held is not None)
             td = can_env.step(td.set(keys.ACTION, torch.from_numpy(cmd)))["next"]
             obs = td[keys.OBSERVATION].numpy()
@@ -72,8 +75,13 @@ def test_a_grasp_ends_when_the_fingers_rest_on_the_object(can, can_env):
     assert 0 < len(closing) < E.GRIPPER_STEPS
     still = sum(np.max(np.abs(b - a)) < E.FINGERS_STILL for a, b in zip(closing, closing[1:]))
     assert still <= 1
-    # an open hand over the can holds nothing; the hand that carries it does
+    fingers = np.array([f for _, _, f in rows])
+    assert np.allclose(np.array(motion)[1:], fingers[1:] - fingers[:-1], atol=1e-6)  # the last step's motion
     names = [name for name, _, _ in rows]
+    lift = names.index("moveholding")  # the first row after the grasp: the fingers at rest
+    assert np.max(np.abs(motion[lift])) < E.FINGERS_STILL
+    assert max(np.max(np.abs(m)) for m in motion[lift - len(closing) + 1:lift]) > E.FINGERS_STILL
+    # an open hand over the can holds nothing; the hand that carries it does
     assert not any(h for (name, g, _), h in zip(rows, held) if name in ("moveto", "grasp") and g <= 0)
     assert all(h for name, h in zip(names, held) if name == "moveholding")
 

@@ -81,6 +81,7 @@ class RoboSuitePickPlaceEnv(EnvBase):
         self._goal_idx = np.flatnonzero(self._goal > 0.5)
         self._steps = 0
         self._dist = self.goal_distance()
+        self._last_fingers = S.gripper_q(self.rs)  # the fingers' motion starts at rest
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = np.clip(tensordict[keys.ACTION].detach().cpu().numpy().astype(np.float64), -1.0, 1.0)
@@ -114,13 +115,14 @@ class RoboSuitePickPlaceEnv(EnvBase):
         return goal_success(self.rs, [self.objects[i] for i in self._goal_idx])[1]
 
     def observation_vector(self) -> np.ndarray:
-        return F.observe(self.rs, self.objects, self._targets)
+        return F.observe(self.rs, self.objects, self._targets, self._last_fingers)
 
     def _observe(self, reward: float | None) -> TensorDictBase:
         success = self.succeeded()
         truncated = (not success) and self._steps >= self.max_steps
         seed = torch.tensor([-1 if self.problem.seed is None else int(self.problem.seed)])
         state = self.observation_vector()
+        self._last_fingers = S.gripper_q(self.rs)
         seen = state if self.noise is None else (state + self._noise_rng.normal(0.0, 1.0, state.shape) * self.noise).astype(np.float32)
         out = {
             **({} if self.noise is None else {keys.STATE: torch.from_numpy(state)}),

@@ -11,6 +11,12 @@ from tamprl.domains.robosuite_pickplace.symbolic import SCHEMA_NAMES
 
 ARM = slice(0, 7)  # joint angles (rad)
 FINGERS = slice(7, 9)  # the two finger slides (m)
+# how far each finger moved over the last control step (m): the gripper's velocity, as in
+# robosuite's own gripper state (qpos and qvel). Without it, fingers resting on a grasped
+# can look the same whether the grasp is still closing (the expert waits) or done (it
+# lifts), and π_hi stood at the grasp: 3 of the 4 failures of a 89% can policy.
+FINGER_MOTION = slice(9, 11)
+OBJECTS_START = 11  # where the per-object blocks begin
 # per object: site->object translation in the grip site's frame (3), rotation (6: two
 # columns of R_site^T R_obj), object->target displacement in the world frame (3). The
 # hand-frame translation is what a grasp needs the same wherever the object lies.
@@ -22,39 +28,45 @@ SLOTS = ("obj",)
 # 0.1 of the 2D networks, the same buffers taught a can policy 5% held-out success; these
 # scales taught it 65% (offline, 344 expert episodes, 8000 steps).
 JOINT_SCALE, FINGER_SCALE, TRANSLATION_SCALE, ROTATION_SCALE, TARGET_SCALE = 1.0, 25.0, 10.0, 1.0, 5.0
+# a closing finger moves 1-2.4 mm a step, one at rest under 0.3 mm (``execute.FINGERS_STILL``)
+FINGER_MOTION_SCALE = 1000.0
 OBJECT_SCALES = (TRANSLATION_SCALE,) * 3 + (ROTATION_SCALE,) * 6 + (TARGET_SCALE,) * 3
 _OBJECT_SCALES = torch.tensor(OBJECT_SCALES, dtype=torch.float32)  # built once: attention runs every step
 IGNORE = -1
 
 
 def obs_dim(n_objects: int) -> int:
-    return 9 + PER_OBJECT * n_objects
+    return OBJECTS_START + PER_OBJECT * n_objects
 
 
 def object_block(n_objects: int, i: int) -> slice:
-    start = 9 + PER_OBJECT * i
+    start = OBJECTS_START + PER_OBJECT * i
     return slice(start, start + PER_OBJECT)
 
 
 def input_scales(n_objects: int) -> torch.Tensor:
     """The observation's per-entry scales (see OBJECT_SCALES)."""
-    return torch.tensor((JOINT_SCALE,) * 7 + (FINGER_SCALE,) * 2 + OBJECT_SCALES * n_objects, dtype=torch.float32)
+    return torch.tensor((JOINT_SCALE,) * 7 + (FINGER_SCALE,) * 2 + (FINGER_MOTION_SCALE,) * 2
+                        + OBJECT_SCALES * n_objects, dtype=torch.float32)
 
 
 def encode(q: np.ndarray, fingers: np.ndarray, site_pos: np.ndarray, site_rot: np.ndarray, obj_pos: np.ndarray,
-           obj_rot: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """The observation vector (float32) from the state."""
+           obj_rot: np.ndarray, targets: np.ndarray, last_fingers: np.ndarray | None = None) -> np.ndarray:
+    """The observation vector (float32) from the state; ``last_fingers``: the finger
+    positions one control step ago (None: at rest, as at an episode's start)."""
     n = len(obj_pos)
     out = np.zeros(obs_dim(n), np.float32)
     out[ARM], out[FINGERS] = q, fingers
+    if last_fingers is not None:
+        out[FINGER_MOTION] = np.asarray(fingers) - np.asarray(last_fingers)
     rel = np.einsum("ji,njk->nik", site_rot, obj_rot)  # R_site^T R_obj, (n, 3, 3)
     local = (obj_pos - site_pos) @ site_rot  # R_site^T (p_obj - p_site), row-wise
     per = np.concatenate([local, rel[:, :, 0], rel[:, :, 1], targets - obj_pos], axis=1)
-    out[9:] = per.ravel()
+    out[OBJECTS_START:] = per.ravel()
     return out
 
 
-def observe(env, objects: tuple[str, ...], targets: np.ndarray) -> np.ndarray:
+def observe(env, objects: tuple[str, ...], targets: np.ndarray, last_fingers: np.ndarray | None = None) -> np.ndarray:
     """The observation vector of a robosuite env's current state."""
     from tamprl.domains.robosuite_pickplace import sim as S
     from tamprl.domains.robosuite_pickplace.world import quat_to_mat
@@ -62,13 +74,13 @@ def observe(env, objects: tuple[str, ...], targets: np.ndarray) -> np.ndarray:
     site_p, site_R = S.eef_pose(env)
     poses = [S.object_pose(env, o) for o in objects]
     return encode(S.arm_q(env), S.gripper_q(env), site_p, site_R, np.array([p for p, _ in poses]),
-                  quat_to_mat(np.array([q for _, q in poses])), targets)
+                  quat_to_mat(np.array([q for _, q in poses])), targets, last_fingers)
 
 
 def decode_objects(obs: np.ndarray, n_objects: int, site_pos: np.ndarray, site_rot: np.ndarray):
     """(object positions (n, 3), rotations (n, 3, 3)) from an observation and the site's
     pose (the domain's kinematics gives it from the joint angles)."""
-    per = np.asarray(obs[9:], np.float64).reshape(n_objects, PER_OBJECT)
+    per = np.asarray(obs[OBJECTS_START:], np.float64).reshape(n_objects, PER_OBJECT)
     pos = site_pos + per[:, :3] @ site_rot.T
     c0, c1 = per[:, 3:6], per[:, 6:9]
     c0 = c0 / np.linalg.norm(c0, axis=1, keepdims=True)
@@ -95,7 +107,7 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     """(..., 12): the action's object's block of the observation (where it is from the
     hand, how it is turned, how far from its target), scaled like the observation: what
     π_lo's control networks need."""
-    per = observation[..., 9:9 + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
+    per = observation[..., OBJECTS_START:OBJECTS_START + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
     i = params[..., 0].clamp(0, n_objects - 1).long()
     block = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
     return block * _OBJECT_SCALES.to(block.dtype)

@@ -96,28 +96,33 @@ class RoboSuitePolicy(LoadedPolicy):
         self.goal = torch.ones(len(self.objects))  # every object of the env to its bin
         self._joint: S.JointVelocityAction | None = None
         self._steps = 0
+        self._last_fingers: np.ndarray | None = None
 
     @property
     def max_steps(self) -> int:
         return S.SETTLE_STEPS + STEPS_PER_OBJECT * len(self.objects)
 
     def reset(self) -> None:
-        self._joint, self._steps = None, 0
+        self._joint, self._steps, self._last_fingers = None, 0, None
 
     def observation(self, obs: dict) -> np.ndarray:
         """The policy's observation vector from robosuite's observation dict."""
         names = [o.capitalize() for o in self.objects]
-        missing = [k for k in ("robot0_joint_pos", "robot0_gripper_qpos", "robot0_eef_pos", "robot0_eef_quat_site",
-                               *(f"{n}_{p}" for n in names for p in ("pos", "quat"))) if k not in obs]
-        if missing:
-            raise KeyError(f"robosuite observation lacks {missing}: make the env with robosuite.make(**policy.env_kwargs)")
+        self._require(obs, names)
         from robosuite.utils.transform_utils import quat2mat
 
         quats = np.array([obs[f"{n}_quat"] for n in names])  # x, y, z, w
         rots = np.array([quat2mat(q) for q in quats])
         return F.encode(np.asarray(obs["robot0_joint_pos"]), np.asarray(obs["robot0_gripper_qpos"]),
                         np.asarray(obs["robot0_eef_pos"]), quat2mat(obs["robot0_eef_quat_site"]),
-                        np.array([obs[f"{n}_pos"] for n in names]), rots, self.targets)
+                        np.array([obs[f"{n}_pos"] for n in names]), rots, self.targets, self._last_fingers)
+
+    @staticmethod
+    def _require(obs: dict, names: list[str]) -> None:
+        missing = [k for k in ("robot0_joint_pos", "robot0_gripper_qpos", "robot0_eef_pos", "robot0_eef_quat_site",
+                               *(f"{n}_{p}" for n in names for p in ("pos", "quat"))) if k not in obs]
+        if missing:
+            raise KeyError(f"robosuite observation lacks {missing}: make the env with robosuite.make(**policy.env_kwargs)")
 
     @torch.no_grad()
     def act(self, obs: dict) -> np.ndarray:
@@ -128,7 +133,10 @@ class RoboSuitePolicy(LoadedPolicy):
         if self._steps <= S.SETTLE_STEPS:
             return self._joint(np.zeros(7), S.OPEN)
         if self._steps == S.SETTLE_STEPS + 1:  # the training env's episode starts here, its reference at the arm
+            self._require(obs, [o.capitalize() for o in self.objects])
             self._joint.reset(np.asarray(obs["robot0_joint_pos"]))
+            self._last_fingers = np.asarray(obs["robot0_gripper_qpos"])  # ... and its fingers' motion at rest
         td = TensorDict({keys.OBSERVATION: torch.from_numpy(self.observation(obs)), keys.GOAL: self.goal}, [])
+        self._last_fingers = np.asarray(obs["robot0_gripper_qpos"])
         action = self.module(td)[keys.ACTION].numpy().astype(np.float64)
         return robosuite_action(self._joint, np.clip(action, -1.0, 1.0))
