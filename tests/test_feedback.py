@@ -40,6 +40,16 @@ def test_rollout_of_the_learned_policy_heads_for_the_object(warm):
     assert np.linalg.norm(grasp_end - world.obj_pos[0]) < 0.25 * start_gap
 
 
+def test_the_reference_rollout_runs_the_torch_modules_to_the_same_path(warm):
+    """2D's warm start runs a NumPy copy of π_lo; the protocol's reference rollout (what
+    tools/bench_feedback.py times beside it) runs the torch modules to the same path."""
+    policy, recipe = load_policy("assets/checkpoints/pickplace2d/2obj-nofeedback.pt")
+    reference = recipe.make_domain().reference_warm_start(policy)
+    world = sample_problem(2, 3_000_001).world
+    fast, slow = warm(world, "(moveto-and-grasp can0)"), reference(world, "(moveto-and-grasp can0)")
+    assert fast.shape == slow.shape and np.allclose(fast, slow, atol=1e-4)
+
+
 def test_solver_with_motion_feedback_solves_and_executes(warm):
     from tamprl.domains.pickplace2d.execute import execute_plan
 

@@ -64,8 +64,7 @@ def main() -> None:
     if warm is None:
         raise SystemExit(f"{args.checkpoint}: domain {domain.name} has no motion-feedback rollout (policy_warm_start)")
     # 2D's rollout runs a NumPy copy of π_lo; the same rollout through the torch modules is its reference
-    warm_torch = type(warm)(policy, domain.config.objects, numpy=False) if getattr(warm, "step_numpy", None) else None
-    n = len(getattr(domain, "objects", ())) or domain.config.objects
+    warm_torch = domain.reference_warm_start(policy)
     rows = []
     for seed in tqdm(range(args.seed, args.seed + args.problems), desc="problems", disable=args.json):
         problem = domain.sample_problem(seed, evaluation=True)
@@ -113,7 +112,7 @@ def main() -> None:
             p[k] += r[k]
     problems = list(per_problem.values())
 
-    print(f"# motion feedback, {domain.name}, {n} objects, {args.problems} problems (seeds {args.seed}..), "
+    print(f"# motion feedback, {domain.name}, objects {domain.config.objects}, {args.problems} problems (seeds {args.seed}..), "
           f"checkpoint {args.checkpoint}; net = cold / (warm + rollout)")
     print(f"{'schema':<18}{'actions':>8}{'cold ms':>9}{'warm ms':>9}{'speedup':>9}{'net':>8}{'it cold':>9}{'it warm':>9}"
           f"{'ok cold':>9}{'ok warm':>9}{'rollout ms':>12}{'torch ms':>10}{'numpy':>8}")

@@ -266,6 +266,12 @@ class Domain(ABC):
         or None where the domain has none."""
         return None
 
+    def reference_warm_start(self, policy):
+        """Optional: ``policy_warm_start``'s rollout through the policy's torch modules,
+        where the domain's own runs a faster copy of π_lo (``tools/bench_feedback.py``
+        times both); None: the domain's rollout is already the reference."""
+        return None
+
     def fast_policy(self, policy):
         """An optional faster stand-in for ``policy`` (same actions), or ``policy``."""
         return policy

@@ -376,6 +376,11 @@ class PickPlace2DDomain(Domain):
 
         return PolicyWarmStart(policy, self.config.objects)
 
+    def reference_warm_start(self, policy):
+        from tamprl.domains.pickplace2d.warm_start import PolicyWarmStart
+
+        return PolicyWarmStart(policy, self.config.objects, numpy=False)
+
     def fast_policy(self, policy):
         from tamprl.policies import HierarchicalPolicy
 
