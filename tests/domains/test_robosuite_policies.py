@@ -51,6 +51,32 @@ def test_input_scales_fit_the_observation_and_the_attention_is_scaled(can, can_e
     assert inputs.recompute_attention  # buffers keep the observation, the scaled attention follows it
 
 
+def test_symmetric_yaw_sees_an_object_turned_by_its_grasp_symmetry_as_the_same():
+    """The milk turned by 90 degrees about z (the cereal by 180) needs the same wrist turn:
+    with ``symmetric_yaw`` π_lo's attention says so; the can's yaw adds nothing."""
+    domain = make_domain("robosuite-pickplace", {"objects": "cereal,milk", "symmetric_yaw": True})
+    inputs = domain.policy_inputs()
+    assert inputs.attention_dim == F.ATTENTION_DIM + F.SYMMETRIC_YAW_DIM
+    objects = domain.objects  # ("milk", "cereal")
+    site_rot = np.eye(3)
+    turn = lambda a: np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])  # noqa: E731
+    obs = lambda a, b: torch.from_numpy(F.encode(  # noqa: E731
+        np.zeros(7), np.zeros(2), np.zeros(3), site_rot, np.array([[0.1, 0.0, 0.8], [0.0, 0.1, 0.8]]),
+        np.array([turn(a), turn(b)]), np.zeros((2, 3))))
+    goal = torch.ones(2)
+    att = lambda o, i: inputs.attention(o, torch.tensor(0), torch.tensor([i]), goal)  # noqa: E731
+    a, b = 0.3, -0.5
+    for i, sym, other in ((0, np.pi / 2, 0.6), (1, np.pi, np.pi / 2)):
+        base = att(obs(a, b), i)[-2:]
+        turned = att(obs(a + sym, b + sym), i)[-2:]
+        assert torch.allclose(base, turned, atol=1e-5)
+        assert not torch.allclose(base, att(obs(a + other, b + other), i)[-2:], atol=1e-2)
+    can = make_domain("robosuite-pickplace", {"objects": "can", "symmetric_yaw": True}).policy_inputs()
+    o = torch.from_numpy(F.encode(np.zeros(7), np.zeros(2), np.zeros(3), site_rot, np.array([[0.1, 0.0, 0.8]]),
+                                  np.array([turn(1.0)]), np.zeros((1, 3))))
+    assert torch.allclose(can.attention(o, torch.tensor(0), torch.tensor([0]), torch.ones(1))[-2:], torch.tensor([1.0, 0.0]))
+
+
 def test_a_grasp_ends_when_the_fingers_rest_on_the_object(can, can_env):
     """The expert's rows: the grasp's label does not linger on a state that no longer
     changes (π_hi could not tell it from the next action's first state), and the

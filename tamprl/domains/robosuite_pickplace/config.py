@@ -34,7 +34,7 @@ def parse_objects(spec: str) -> tuple[str, ...]:
 
 @dataclass
 class RoboSuitePickPlaceConfig(DomainConfig):
-    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot")
+    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw")
 
     # the objects in the scene, each to its own compartment of the right bin:
     # can | milk | bread | cereal | cereal,milk | all (any comma-separated subset)
@@ -50,6 +50,10 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     # observation, its standard deviation this fraction of the entry's range over initial
     # scenes (0.01 in the paper). The expert still plans from the true state.
     observation_noise: float = 0.0
+    # π_lo's attention also gives the object's yaw in the hand's frame modulo its grasp
+    # symmetry, as (cos kθ, sin kθ) (see features.attention): what a milk or cereal
+    # approach must turn the wrist by is then a smooth function of the input
+    symmetric_yaw: bool = False
 
     @property
     def object_names(self) -> tuple[str, ...]:

@@ -362,12 +362,13 @@ class RoboSuitePickPlaceDomain(Domain):
 
         n = len(self.objects)
         obs, goal = F.input_scales(n), torch.ones(n)  # the goal is a 0/1 flag per object
+        orders = F.grasp_orders(self.objects) if self.config.symmetric_yaw else None
         return PolicyInputs(
             task_keys=(keys.OBSERVATION, keys.GOAL),
             motion_keys=(keys.OBSERVATION,),
             flat_keys=(keys.OBSERVATION, keys.GOAL),
-            attention=lambda o, t, p, g: F.attention(o, t, p, n),
-            attention_dim=F.ATTENTION_DIM,
+            attention=lambda o, t, p, g: F.attention(o, t, p, n, orders),
+            attention_dim=F.ATTENTION_DIM + (F.SYMMETRIC_YAW_DIM if orders is not None else 0),
             task_scales=[obs, goal],
             motion_scales=[obs],
             flat_scales=[obs, goal],

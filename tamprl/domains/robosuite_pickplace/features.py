@@ -101,16 +101,36 @@ def action_name(objects: tuple[str, ...], task: int, params) -> str:
 
 
 ATTENTION_DIM = PER_OBJECT
+SYMMETRIC_YAW_DIM = 2  # (cos kθ, sin kθ) of the object's yaw in the hand's frame
 
 
-def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int) -> torch.Tensor:
+def grasp_orders(objects: tuple[str, ...]) -> torch.Tensor:
+    """Per object, how many grasp yaws a turn of the hand holds (its grasp symmetry):
+    4 for the milk and the bread (either side, and the hand is symmetric), 2 for the
+    cereal (its narrow side only), 0 for the can (any yaw grasps it)."""
+    from tamprl.domains.robosuite_pickplace.scene import GRASP_YAWS
+
+    return torch.tensor([0.0 if GRASP_YAWS[o] is None else 2.0 * len(GRASP_YAWS[o]) for o in objects])
+
+
+def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int,
+              orders: torch.Tensor | None = None) -> torch.Tensor:
     """(..., 12): the action's object's block of the observation (where it is from the
     hand, how it is turned, how far from its target), scaled like the observation: what
-    π_lo's control networks need."""
+    π_lo's control networks need. With ``orders`` (``grasp_orders``), (..., 14): also the
+    object's yaw in the hand's frame as (cos kθ, sin kθ) for its grasp symmetry k. The
+    wrist turn an approach needs is θ modulo 2π/k: from θ itself a control network must
+    learn a k-toothed sawtooth, and near each tooth's edge it averages two turns into
+    none (a milk approach ended 29° off and the fingers jammed on the carton's corners)."""
     per = observation[..., OBJECTS_START:OBJECTS_START + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
     i = params[..., 0].clamp(0, n_objects - 1).long()
     block = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
-    return block * _OBJECT_SCALES.to(block.dtype)
+    block = block * _OBJECT_SCALES.to(block.dtype)
+    if orders is None:
+        return block
+    k = orders.to(block.dtype)[i]
+    theta = torch.atan2(block[..., 4], block[..., 3])  # the object's x axis in the hand's frame (rotation x1)
+    return torch.cat([block, torch.stack([torch.cos(k * theta), torch.sin(k * theta)], dim=-1)], dim=-1)
 
 
 # Seeded scenes whose observations give each entry's initial range (the all-noisy condition).

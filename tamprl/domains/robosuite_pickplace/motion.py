@@ -260,10 +260,12 @@ class MotionProblems:
             yaw = yaws[int(rng.integers(len(yaws)))] if jitter else yaws[0]
             gr = grasp_for(world, i, yaw)
             if name == "moveto":
-                # the hand is symmetric: of yaw and yaw + pi, the one the arm reaches best
-                # (the wrist's joint limit can rule one out)
+                # the hand is symmetric: yaw (within pi/2 of the hand's) unless the arm reaches
+                # yaw + pi better (the wrist's joint limit can rule one out). Choosing by the
+                # largest joint change instead turned the wrist past 100 degrees in 8-17% of
+                # the milk and cereal approaches, at random for π_lo: it never learned them.
                 sols = [self.arm.ik(q0, gr.approach, site_rotation(y)) + (y,) for y in (yaw, yaw + np.pi)]
-                q_end, _, yaw = min(sols, key=lambda s: (round(s[1], 3), np.abs(s[0] - q0[:7]).max()))
+                q_end, _, yaw = min(sols, key=lambda s: (round(s[1], 3), abs(s[2] - yaw)))
                 gr = grasp_for(world, i, yaw)
                 init = self._path(q0[:7], q_end, T, rng if jitter else None)
                 blocks.append(_block("approach", (obj,), "eq",
