@@ -127,6 +127,10 @@ class ExplorationConfig:
     # where a grasp closes at once); robosuite's postconditions hold for a few steps while
     # the fingers close and the arm settles, which its expert spends in the same action.
     delay_steps: int = 0
+    # Per-schema exceptions to delay_steps, by schema name ({} : delay_steps for all). A
+    # robosuite moveto drifts off within 2 steps of arrival while its grasp keeps its
+    # postcondition for up to 7 steps of closing fingers.
+    delay_steps_by_schema: dict[str, int] = field(default_factory=dict)
     # Monitored rollouts per refined plan, at most (0: no limit): on a small machine the
     # exploration nodes would otherwise take the cores the motion nodes plan on.
     episodes_per_plan: float = 1.0
@@ -234,6 +238,11 @@ def _build(cls, data: dict, where: str, blame: _Where):
 
 def _check(value, hint, key: str, blame: _Where):
     origin = typing.get_origin(hint)
+    if origin is dict:
+        k_hint, v_hint = typing.get_args(hint)
+        if not isinstance(value, dict):
+            raise RecipeError(f"{blame(key)}: {key} must be a mapping, got {value!r}")
+        return {_check(k, k_hint, f"{key} key", blame): _check(v, v_hint, f"{key}.{k}", blame) for k, v in value.items()}
     if origin in (list,):
         (inner,) = typing.get_args(hint)
         if not isinstance(value, list):
@@ -473,6 +482,9 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
                                        f"got {ex.stall_steps} and {ex.stall_distance}")
     if ex.delay_steps < 0:
         bad("exploration.delay_steps", f"exploration.delay_steps must be >= 0, got {ex.delay_steps}")
+    for schema, steps in ex.delay_steps_by_schema.items():
+        if steps < 0:
+            bad("exploration.delay_steps_by_schema", f"exploration.delay_steps_by_schema.{schema} must be >= 0, got {steps}")
     if ex.push_tolerance < 0 or ex.push_backup < 0:
         bad("exploration.push_tolerance", f"exploration.push_tolerance and exploration.push_backup must be >= 0, got "
                                           f"{ex.push_tolerance} and {ex.push_backup}")

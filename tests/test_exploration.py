@@ -324,17 +324,24 @@ def _always_grasp(policy):
 
 def test_delay_steps_tolerates_a_late_switch(node_with):
     """A switch is delayed (a negative and a request) only once the postcondition has held
-    for more than exploration.delay_steps steps; the rollout itself is the same."""
-    delayed = {0: 0, 1000: 0}
+    for more than exploration.delay_steps steps (or the schema's own entry in
+    delay_steps_by_schema); the rollout itself is the same."""
+    settings = {"none": {"delay_steps": 0}, "long": {"delay_steps": 1000},
+                "grasp's own": {"delay_steps": 1000, "delay_steps_by_schema": {"moveto-and-grasp": 0}},
+                "another's own": {"delay_steps": 1000, "delay_steps_by_schema": {"place-and-retreat": 0}}}
+    delayed = dict.fromkeys(settings, 0)
     for seed in (3, 5, 21):  # grasps that complete, then π_hi stays
         problem = sample_problem(2, seed)
         stats = {}
-        for delay in delayed:
-            node, q, _ = node_with(_always_grasp, delay_steps=delay, stuck_steps=20)
+        for name, overrides in settings.items():
+            node, q, _ = node_with(_always_grasp, stuck_steps=20, **overrides)
             node.explore(node.policy(), problem)
             reasons = [q.pop().reason for _ in range(q.size())]
-            delayed[delay] += node.stats["delayed"]
+            delayed[name] += node.stats["delayed"]
             assert (node.stats["delayed"] > 0) == ("delayed" in reasons)
-            stats[delay] = {k: v for k, v in node.stats.items() if k not in ("delayed", "negatives", "requests")}
-        assert stats[0] == stats[1000]  # the same rollout either way
-    assert delayed[0] >= 2 and delayed[1000] == 0
+            stats[name] = {k: v for k, v in node.stats.items() if k not in ("delayed", "negatives", "requests")}
+        assert all(st == stats["none"] for st in stats.values())  # the same rollout every time
+    assert delayed["none"] >= 2 and delayed["long"] == 0
+    assert delayed["grasp's own"] == delayed["none"] and delayed["another's own"] == 0
+    with pytest.raises(ValueError, match="delay_steps_by_schema names 'grasp'"):
+        node_with(delay_steps_by_schema={"grasp": 2})

@@ -98,6 +98,12 @@ def test_recipe_errors_name_file_and_key(tmp_path):
     with pytest.raises(RecipeError, match="exploration.stall_steps must be >= 0 and exploration.stall_distance > 0, "
                                           "got 20 and 0.0"):
         load_recipe(SMOKE, ["exploration.stall_steps=20", "exploration.stall_distance=0"])
+    with pytest.raises(RecipeError, match="exploration.delay_steps_by_schema must be a mapping, got 3"):
+        load_recipe(SMOKE, ["exploration.delay_steps_by_schema=3"])
+    with pytest.raises(RecipeError, match="exploration.delay_steps_by_schema.moveto must be int, got 'x'"):
+        load_recipe(SMOKE, ["exploration.delay_steps_by_schema={moveto: x}"])
+    with pytest.raises(RecipeError, match="exploration.delay_steps_by_schema.moveto must be >= 0, got -1"):
+        load_recipe(SMOKE, ["exploration.delay_steps_by_schema={moveto: -1}"])
     with pytest.raises(RecipeError, match=r"domain.clearance must be in \[0, 0.3\) .* got 0.35"):
         load_recipe(SMOKE, ["domain.clearance=0.35"])
     with pytest.raises(RecipeError, match="unknown key planner"):  # the planner section is gone: domain.clearance

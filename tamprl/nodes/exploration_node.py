@@ -63,6 +63,12 @@ class ExplorationNode:
         self.cfg = recipe.exploration
         self.domain = recipe.make_domain()
         self.vocabulary = self.domain.vocabulary
+        unknown = sorted(set(self.cfg.delay_steps_by_schema) - set(self.vocabulary.schemas))
+        if unknown:
+            raise ValueError(f"exploration.delay_steps_by_schema names {unknown[0]!r}, not a schema of domain "
+                             f"{self.domain.name!r} ({', '.join(self.vocabulary.schemas)})")
+        # the steps a switch may lag, per schema index (delay_steps where not named)
+        self.delays = [self.cfg.delay_steps_by_schema.get(name, self.cfg.delay_steps) for name in self.vocabulary.schemas]
         self.q_task, self.neg_buffer, self.weights = q_task, neg_buffer, weights
         self.env = self.domain.make_env(seed=seed)
         self.rng = np.random.default_rng(seed)
@@ -235,7 +241,7 @@ class ExplorationNode:
                 negative(PREMATURE, proposal)
             elif proposal == current and done:
                 stuck += 1
-                if stuck > cfg.delay_steps:  # within delay_steps the expert would still be in it
+                if stuck > self.delays[vocab.label(current)[0]]:  # within the delay the expert would still be in it
                     negative(DELAYED, current)
                     request(DELAYED, world)
                 if stuck >= cfg.stuck_steps:
