@@ -135,8 +135,9 @@ class RoboSuitePolicy(LoadedPolicy):
         if self._steps == S.SETTLE_STEPS + 1:  # the training env's episode starts here, its reference at the arm
             self._require(obs, [o.capitalize() for o in self.objects])
             self._joint.reset(np.asarray(obs["robot0_joint_pos"]))
-            self._last_fingers = np.asarray(obs["robot0_gripper_qpos"])  # ... and its fingers' motion at rest
+            self._last_fingers = np.array(obs["robot0_gripper_qpos"], float)  # ... and its fingers' motion at rest (a copy:
+            # robosuite may refill its arrays in place)
         td = TensorDict({keys.OBSERVATION: torch.from_numpy(self.observation(obs)), keys.GOAL: self.goal}, [])
-        self._last_fingers = np.asarray(obs["robot0_gripper_qpos"])
+        self._last_fingers = np.array(obs["robot0_gripper_qpos"], float)
         action = self.module(td)[keys.ACTION].numpy().astype(np.float64)
         return robosuite_action(self._joint, np.clip(action, -1.0, 1.0))
