@@ -37,6 +37,12 @@ class CollectConfig:
     episodes_per_round: int = 8  # expert episodes collected before each training round
     action_noise: float = 0.0  # std of the perturbation of executed expert velocities (DART)
     workers: int = 1  # collector processes (TorchRL MultiSyncCollector when > 1), one env + expert each
+    # Expert labels on the learner's own states (DAgger with a takeover, tamp/handoff.py):
+    # in this share of the episodes, once a round's policy exists, the learner drives a
+    # uniform 1..policy_lead_steps steps, then the expert plans from there and finishes;
+    # only the expert's rows are kept. 0: every episode is the expert's from the start.
+    policy_lead: float = 0.0
+    policy_lead_steps: int = 200
 
 
 @dataclass
@@ -405,10 +411,10 @@ def _ignored_by_runtime(recipe: Recipe) -> list[str]:
     kind, algo = recipe.runtime.kind, recipe.train.algorithm
     unread = []
     if algo == "ppo":
-        unread += ["collect.episodes_per_round", "collect.action_noise", "train.steps_per_round", "train.mix",
+        unread += ["collect.episodes_per_round", "collect.action_noise", "collect.policy_lead", "train.steps_per_round", "train.mix",
                    "train.polish_min", "train.ema_decay"]
     elif kind != "rounds":
-        unread += ["collect.workers", "collect.episodes_per_round", "train.steps_per_round"]
+        unread += ["collect.workers", "collect.episodes_per_round", "collect.policy_lead", "train.steps_per_round"]
     else:
         unread += ["runtime.task_nodes", "runtime.motion_nodes", "runtime.sample_prob", "runtime.train_steps_per_call",
                    "runtime.publish_every", "runtime.train_steps_per_plan", "runtime.round_min"]
@@ -465,6 +471,12 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
     if recipe.collect.episodes_per_round < 1:
         bad("collect.episodes_per_round", f"collect.episodes_per_round must be at least 1, got "
                                           f"{recipe.collect.episodes_per_round}")
+    if not 0.0 <= recipe.collect.policy_lead <= 1.0:
+        bad("collect.policy_lead", f"collect.policy_lead must be in [0, 1] (a share of the episodes), got "
+                                   f"{recipe.collect.policy_lead}")
+    if recipe.collect.policy_lead_steps < 1:
+        bad("collect.policy_lead_steps", f"collect.policy_lead_steps must be at least 1, got "
+                                         f"{recipe.collect.policy_lead_steps}")
     if not 16 <= recipe.env.pixel_size <= 640:
         bad("env.pixel_size", f"env.pixel_size must be between 16 and 640, got {recipe.env.pixel_size}")
     mix = tr.mix

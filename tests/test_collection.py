@@ -113,3 +113,59 @@ def test_noisy_expert_switches_to_place_where_the_monitor_does():
                 judged.append(monitor.postconditions_hold(world, features.action_name(transfer, params[i])))
     assert len(judged) >= 6
     assert all(judged), judged
+
+
+def test_learner_leads_then_the_expert_plans_from_where_it_left_the_robot(tmp_path):
+    """DAgger with a takeover: the learner's steps give the learner's actions and no
+    supervision; the expert's first plan comes at the handoff, from that state, and its
+    rows are kept."""
+    import shutil
+
+    import numpy as np
+
+    from conftest import domain_2d
+
+    from tamprl.domains.pickplace2d.env import PickPlace2DEnv
+    from tamprl.domains.pickplace2d.world import sample_problem
+    from tamprl.tamp.expert import ExpertPolicy
+    from tamprl.tamp.handoff import LEARNER_FILE, LearnerLead
+    from tamprl.tamp.run import make_solver
+    from tamprl.training.checkpoints import load_policy
+
+    shipped = "assets/checkpoints/pickplace2d/1obj.pt"
+    shutil.copy(shipped, tmp_path / LEARNER_FILE)
+    learner, _ = load_policy(shipped)
+    solver = make_solver(domain_2d(objects=1))
+    led_rows, kept_rows = 0, 0
+    for seed in (3, 5):
+        env = PickPlace2DEnv(1, seed=seed)
+        expert = ExpertPolicy(solver, seed=seed)
+        lead = LearnerLead(expert, tmp_path / LEARNER_FILE, share=1.0, max_steps=12, seed=seed)
+        roll = env.rollout(env.max_steps, lead, tensordict=env.reset_problem(sample_problem(1, seed)),
+                           auto_reset=False, break_when_any_done=True)
+        ok = roll[keys.EXPERT_OK].numpy()
+        k = int(np.argmax(ok))  # the handoff
+        assert 1 <= k <= 12 and not ok[:k].any() and ok[k:].mean() > 0.9
+        assert expert.plans >= 1 and (roll[keys.PLAN_ID][:k] == -1).all() and (roll[keys.PLAN_ID][k:] >= 0).all()
+        with torch.no_grad():
+            mine = learner(roll[:k].select(*learner.in_keys, strict=False).clone())[keys.ACTION]
+        assert torch.allclose(roll[keys.ACTION][:k], mine, atol=1e-6)
+        task, _ = B.supervision(roll, OBS_KEYS)
+        assert len(task) == int(ok.sum())  # only the expert's rows reach the buffers
+        led_rows += k
+        kept_rows += len(task)
+    assert lead.led_steps == k and led_rows > 0 and kept_rows > 0
+
+
+def test_learner_lead_is_refused_out_of_range():
+    from conftest import domain_2d
+
+    from tamprl.tamp.expert import ExpertPolicy
+    from tamprl.tamp.handoff import LearnerLead
+    from tamprl.tamp.run import make_solver
+
+    expert = ExpertPolicy(make_solver(domain_2d(objects=1)))
+    with pytest.raises(ValueError, match="policy_lead must be in"):
+        LearnerLead(expert, "nowhere.pt", share=1.5, max_steps=10)
+    with pytest.raises(ValueError, match="policy_lead_steps"):
+        LearnerLead(expert, "nowhere.pt", share=0.5, max_steps=0)

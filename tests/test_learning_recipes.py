@@ -132,6 +132,8 @@ def test_an_old_layout_file_naming_an_unknown_domain_is_blamed_on_the_file(tmp_p
     ("domain.objects=9", "domain.objects must be 1 to"),
     ("domain.eval_goal_sizes=[2]", "domain.eval_goal_sizes must lie in 1..objects (1)"),
     ("runtime.task_nodes=2", "runtime.task_nodes: not read under runtime.kind 'rounds'"),
+    ("collect.policy_lead=1.5", "collect.policy_lead must be in [0, 1] (a share of the episodes), got 1.5"),
+    ("collect.policy_lead_steps=0", "collect.policy_lead_steps must be at least 1, got 0"),
 ])
 def test_recipe_values_the_runtime_would_misread_are_refused(override, message):
     """What validation refuses since the domain refactor: zero rounds or episodes,

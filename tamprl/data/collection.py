@@ -34,7 +34,10 @@ def env_factory(domain_name: str, config, seed: int, **kwargs):
     return partial(make_env, domain_name, config, seed, **kwargs)
 
 
-def make_expert(domain_name: str, config, action_noise: float, seed: int, run_dir=None, node: str = "expert"):
+def make_expert(domain_name: str, config, action_noise: float, seed: int, run_dir=None, node: str = "expert",
+                learner_lead: tuple[float, int] | None = None):
+    """``learner_lead``: (share, max steps) of episodes the run's learner starts
+    (:class:`~tamprl.tamp.handoff.LearnerLead`, which reads it from ``run_dir``)."""
     from tamprl.data.run_log import RunLog
     from tamprl.domains import make_domain
     from tamprl.tamp.expert import ExpertPolicy
@@ -43,7 +46,16 @@ def make_expert(domain_name: str, config, action_noise: float, seed: int, run_di
     small_net_cpu_mode()
     log = RunLog(run_dir) if run_dir is not None else None
     solver = make_solver(make_domain(domain_name, config))
-    return ExpertPolicy(solver, action_noise=action_noise, seed=seed, run_log=log, node=node)
+    expert = ExpertPolicy(solver, action_noise=action_noise, seed=seed, run_log=log, node=node)
+    if learner_lead is None or learner_lead[0] <= 0:
+        return expert
+    from pathlib import Path
+
+    from tamprl.tamp.handoff import LEARNER_FILE, LearnerLead
+
+    if run_dir is None:
+        raise ValueError("collect.policy_lead needs a run directory (the learner's weights travel through it)")
+    return LearnerLead(expert, Path(run_dir) / LEARNER_FILE, learner_lead[0], learner_lead[1], seed=seed)
 
 
 @dataclass
@@ -64,9 +76,11 @@ class SupervisionCollector:
     worker processes costs seconds, a training round should not pay it every time."""
 
     def __init__(self, domain_name: str, config, seed: int, workers: int = 1, action_noise: float = 0.0,
-                 pixels: bool = False, pixel_size: int = 80, run_dir=None):
+                 pixels: bool = False, pixel_size: int = 80, run_dir=None,
+                 learner_lead: tuple[float, int] | None = None):
         """``domain_name``, ``config``: the recipe's domain and its section; ``run_dir``:
-        the experts log their plans and trajectories to its event log."""
+        the experts log their plans and trajectories to its event log; ``learner_lead``:
+        see :func:`make_expert`."""
         from torchrl.collectors import Collector, MultiSyncCollector
 
         from tamprl.domains import domain_class
@@ -75,7 +89,7 @@ class SupervisionCollector:
         self.observation_keys = domain_class(domain_name).observation_keys
         seeds = [derive(seed, "collect-worker", w) for w in range(workers)] if workers > 1 else [seed]
         envs = [partial(make_env, domain_name, config, s, pixels, pixel_size) for s in seeds]
-        experts = [partial(make_expert, domain_name, config, action_noise, s, run_dir, f"expert-{w}")
+        experts = [partial(make_expert, domain_name, config, action_noise, s, run_dir, f"expert-{w}", learner_lead)
                    for w, s in enumerate(seeds)]
         first = envs[0]()
         steps = first.max_steps  # one episode's frames per worker and batch

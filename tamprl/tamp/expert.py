@@ -64,6 +64,11 @@ class ExpertPolicy(TensorDictModuleBase):
         self._next_plan_id = 0
         self.plans = self.failures = 0
 
+    def restart(self, env_index: int) -> None:
+        """Forget env ``env_index``'s plan: the next row it acts on plans afresh from
+        there (a learner drove the episode so far, :class:`~tamprl.tamp.handoff.LearnerLead`)."""
+        self._envs.pop(env_index, None)
+
     def follow(self, steps: list, env_index: int = 0) -> None:
         """Execute these refined steps in env ``env_index``'s next episode instead of
         planning (it still replans if the execution leaves them behind)."""
@@ -132,6 +137,11 @@ class ExpertPolicy(TensorDictModuleBase):
         return out
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self.act(tensordict)
+
+    def act(self, tensordict: TensorDictBase, active: np.ndarray | None = None) -> TensorDictBase:
+        """:meth:`forward` on the rows where ``active`` (B,) is True (all without it);
+        the others get no plan, a zero action and ``expert_ok`` False."""
         # the batch flattened, key by key (a TensorDict reshape costs more than the rest of a step);
         # the true state where the env makes the policies' observations noisy
         obs = tensordict.get(keys.STATE, None)
@@ -148,6 +158,8 @@ class ExpertPolicy(TensorDictModuleBase):
         ok = np.zeros(B, bool)
         plan_id = np.full(B, -1, np.int64)
         for b in range(B):
+            if active is not None and not active[b]:
+                continue
             cmd, state = self._act(b, obs[b], goal[b], int(steps[b]), int(seeds[b]))
             plan_id[b] = state.plan_id
             if cmd is None:

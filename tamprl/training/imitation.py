@@ -22,6 +22,7 @@ from tamprl.policies.cpu import small_net_cpu_mode
 from tamprl.policies.kinds import build_policy
 from tamprl.recipes import Recipe
 from tamprl.seeds import derive
+from tamprl.tamp.handoff import LEARNER_FILE
 from tamprl.training.checkpoints import BEFORE_POLISH, CHECKPOINT, atomic_save, read_checkpoint, save_policy
 from tamprl.training.ema import WeightAverage
 from tamprl.training.reporting import log_round, plot_history, round_line
@@ -149,12 +150,17 @@ class ImitationTrainer:
             self._collector = SupervisionCollector(
                 r.domain_name, r.domain, derive(r.seed, "collect", self.round), workers=r.collect.workers,
                 action_noise=r.collect.action_noise, pixels=r.env.pixels, pixel_size=r.env.pixel_size,
-                run_dir=self.run_dir,
+                run_dir=self.run_dir, learner_lead=self._learner_lead,
             )
         stats = self._collector.collect(r.collect.episodes_per_round, self.task_buffer, self.motion_buffer,
                                         desc=f"round {self.round + 1}: expert episodes", progress=self.progress)
         self.episodes_collected += stats.episodes
         return stats.to_dict()
+
+    @property
+    def _learner_lead(self) -> tuple[float, int] | None:
+        c = self.recipe.collect
+        return (c.policy_lead, c.policy_lead_steps) if c.policy_lead > 0 else None
 
     def fit(self, steps: int, train_task: bool = True, bar: bool = True) -> dict:
         """``steps`` gradient steps; ``train_task=False`` leaves π_hi as it is (only π_lo
@@ -324,6 +330,8 @@ class ImitationTrainer:
         if self.verbose:
             tqdm.write(round_line(row, r, self.episodes_collected))
         self.save()
+        if self._learner_lead is not None:  # the collectors' learners start the next round's episodes
+            self.save_eval_policy(self.run_dir / LEARNER_FILE)
         self.plot()
         return row
 

@@ -125,3 +125,30 @@ def test_bad_input_exits_2_and_says_what(args, says):
     proc = subprocess.run([sys.executable, "-m", "tamprl.cli", "plan", "--domain", "robosuite-pickplace", *args],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and says in proc.stderr, proc.stderr[-1000:]
+
+
+@pytest.mark.parametrize("obj", ["milk", "cereal"])
+def test_a_grasp_from_a_turned_approach_turns_to_the_grasp_yaw(two, obj):
+    """A learner that arrives above a carton with its wrist 23 degrees off (the handoff
+    collection starts the expert there): the expert's grasp ends on the carton's nearest
+    grasp yaw, at the grasp point."""
+    from tamprl.domains.robosuite_pickplace.motion import nearest_grasp_yaw
+    from tamprl.tamp.solver import TAMPStats
+
+    domain, solver = two
+    world = domain.initial_world(domain.sample_problem(1))
+    rng = np.random.default_rng(0)
+    moveto, _ = solver.refine(world, f"(moveto {obj})", rng, TAMPStats())
+    assert moveto is not None
+    world = domain.apply(world, moveto.action, moveto.traj)
+    i = world.index(obj)
+    _, R0 = domain.arm.site(world.robot[:7])
+    yaw0 = float(np.arctan2(R0[0][1, 0], R0[0][0, 0]))
+    world.robot[6] += 0.4  # the last joint turns the hand about its downward axis
+    grasp, violations = solver.refine(world, f"(grasp {obj})", rng, TAMPStats())
+    assert grasp is not None, violations
+    p, R = domain.arm.site(grasp.traj[-1, :7])
+    yaw = float(np.arctan2(R[0][1, 0], R[0][0, 0]))
+    want = nearest_grasp_yaw(world, i, yaw)
+    assert abs(np.sin(yaw - want)) < 0.01 and abs(np.sin(yaw - yaw0)) < 0.05  # back on the face it approached
+    assert np.abs(p[0] - (world.obj_pos[i] + np.array([0.0, 0.0, scene.GRASP_HEIGHT[obj]]))).max() < 2.5e-3

@@ -169,6 +169,13 @@ def grasp_yaws(world: World, i: int, current_yaw: float, rng: np.random.Generato
     return sorted(out, key=lambda c: abs(c - current_yaw))
 
 
+def nearest_grasp_yaw(world: World, i: int, current_yaw: float) -> float:
+    """Object i's allowed grasp yaw nearest ``current_yaw`` (the hand is symmetric: within pi/2)."""
+    base = yaw_of(quat_to_mat(world.obj_quat[i]))
+    cands = [current_yaw + (base + a - current_yaw + np.pi / 2) % np.pi - np.pi / 2 for a in scene.GRASP_YAWS[world.names[i]]]
+    return float(min(cands, key=lambda c: abs(c - current_yaw)))
+
+
 def grasp_for(world: World, i: int, yaw: float) -> Grasp:
     p = world.obj_pos[i]
     g = p + np.array([0.0, 0.0, scene.GRASP_HEIGHT[world.names[i]]])
@@ -273,11 +280,16 @@ class MotionProblems:
                                              yaw=None if scene.GRASP_YAWS[obj] is None else yaw), "post", T))
                 coll = self._collision_blocks(world, _with_grip(init, grip), skip_objects=())
             else:  # straight down onto the grasp
-                q_end, _ = self.arm.ik(q0, gr.pos, site_rotation(hand_yaw))
+                # the wrist turns to o's nearest grasp yaw on the way down: from the expert's
+                # own approach that is the hand's yaw already, but from a learner's approach
+                # (tamp/handoff.py) 29 degrees off a carton's faces the fingers jammed on it
+                g_yaw = hand_yaw if scene.GRASP_YAWS[obj] is None else nearest_grasp_yaw(world, i, hand_yaw)
+                q_end, _ = self.arm.ik(q0, gr.pos, site_rotation(g_yaw))
                 init = _lerp(q0[:7], q_end, T)
                 grip[-1] = CLOSE
-                blocks.append(_block("at-grasp", (obj,), "ineq", pose_fn(self.arm, ("at-grasp", obj), pos=gr.pos,
-                                                                         band=GRASP_BAND), "post", T))
+                blocks.append(_block("at-grasp", (obj,), "ineq", pose_fn(
+                    self.arm, ("at-grasp", obj), pos=gr.pos, yaw=None if scene.GRASP_YAWS[obj] is None else g_yaw,
+                    band=GRASP_BAND), "post", T))
                 blocks.append(_block("vertical", (obj,), "ineq", pose_fn(self.arm, ("vertical", obj), xy=gr.pos[:2],
                                                                          band=PATH_BAND), (1, 0), T))
                 coll = self._collision_blocks(world, _with_grip(init, grip), skip_objects=(i,))
