@@ -152,9 +152,28 @@ def test_learner_leads_then_the_expert_plans_from_where_it_left_the_robot(tmp_pa
         assert torch.allclose(roll[keys.ACTION][:k], mine, atol=1e-6)
         task, _ = B.supervision(roll, OBS_KEYS)
         assert len(task) == int(ok.sum())  # only the expert's rows reach the buffers
+        assert roll[keys.AFTER_LEARNER].all()
         led_rows += k
         kept_rows += len(task)
     assert lead.led_steps == k and led_rows > 0 and kept_rows > 0
+
+
+def test_a_collector_puts_learner_started_episodes_in_the_exploration_buffers(tmp_path):
+    import shutil
+
+    from tamprl.tamp.handoff import LEARNER_FILE
+
+    bufs = [B.make_buffer(20_000) for _ in range(4)]
+    config = PickPlace2DConfig(objects=1)
+    with SupervisionCollector("pickplace2d", config, seed=4, run_dir=tmp_path, learner_lead=(1.0, 10)) as c:
+        first = c.collect(1, *bufs[:2], progress=False, explore_buffers=tuple(bufs[2:]))
+        assert first.after_learner == 0 and len(bufs[0]) == first.kept > 0  # no learner file yet: the expert's
+        shutil.copy("assets/checkpoints/pickplace2d/1obj.pt", tmp_path / LEARNER_FILE)
+        second = c.collect(2, *bufs[:2], progress=False, explore_buffers=tuple(bufs[2:]))
+    # an episode under way when the file came stays the expert's; the later ones the learner starts
+    assert len(bufs[2]) == len(bufs[3]) == second.after_learner > 0
+    assert len(bufs[0]) == len(bufs[1]) == first.kept + second.kept - second.after_learner
+    assert second.plans >= second.episodes
 
 
 def test_learner_lead_is_refused_out_of_range():

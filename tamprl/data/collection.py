@@ -63,6 +63,7 @@ class CollectStats:
     episodes: int = 0
     frames: int = 0
     kept: int = 0  # transitions the expert vouched for
+    after_learner: int = 0  # of which in episodes a learner started
     plans: int = 0
     expert_failures: int = 0
 
@@ -107,8 +108,9 @@ class SupervisionCollector:
         self._failures = [0] * workers
 
     def collect(self, episodes: int, task_buffer, motion_buffer, desc: str = "expert episodes",
-                progress: bool = True) -> CollectStats:
-        """Until ``episodes`` more episodes have finished."""
+                progress: bool = True, explore_buffers: tuple | None = None) -> CollectStats:
+        """Until ``episodes`` more episodes have finished. ``explore_buffers`` (task,
+        motion) get the rows of the episodes a learner started (``learner_lead``)."""
         stats = CollectStats()
         plans0, failures0 = sum(self._plans), sum(self._failures)
         bar = tqdm(total=episodes, desc=desc, leave=False, disable=not progress)
@@ -116,14 +118,23 @@ class SupervisionCollector:
             warnings.simplefilter("ignore")
             while stats.episodes < episodes:
                 batch = next(self._batches)
-                task_td, motion_td = B.supervision(batch, self.observation_keys)
-                if len(task_td):
-                    task_buffer.extend(task_td)
-                    motion_buffer.extend(motion_td)
+                flat = batch.reshape(-1)
+                parts = [(flat, (task_buffer, motion_buffer))]
+                if keys.AFTER_LEARNER in flat.keys(True):
+                    after = flat.get(keys.AFTER_LEARNER).reshape(-1)
+                    parts = [(flat[~after], parts[0][1]), (flat[after], explore_buffers or parts[0][1])]
+                    stats.after_learner += int((after & flat.get(keys.EXPERT_OK).reshape(-1)).sum())
+                for frames, (task_to, motion_to) in parts:
+                    if not frames.shape[0]:  # (a TensorDict of batch size [0] has numel() 1)
+                        continue
+                    task_td, motion_td = B.supervision(frames, self.observation_keys)
+                    if len(task_td):
+                        task_to.extend(task_td)
+                        motion_to.extend(motion_td)
+                    stats.kept += len(task_td)
                 done = int(batch["next", "done"].sum())
                 stats.episodes += done
                 stats.frames += batch.numel()
-                stats.kept += len(task_td)
                 per_worker = batch.reshape(self.workers, -1)
                 for w in range(self.workers):
                     self._plans[w] = max(self._plans[w], int(per_worker[w].get(keys.EXPERT_PLANS).max()))

@@ -19,3 +19,4 @@ EXPERT_OK = ("info", "expert_ok")  # False where the expert could not plan
 EXPERT_ACTION = ("info", "expert_action")  # the clean label when executed actions are perturbed
 EXPERT_PLANS = ("info", "expert_plans")  # plans the expert made so far (in its worker)
 EXPERT_FAILURES = ("info", "expert_failures")  # of which failed
+AFTER_LEARNER = ("info", "after_learner")  # a row of an episode the learner started (tamp/handoff.py)

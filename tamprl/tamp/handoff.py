@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
@@ -25,7 +26,10 @@ LEARNER_FILE = "learner-policy.pt"  # in the run directory: the policy the colle
 
 class LearnerLead(TensorDictModuleBase):
     """An :class:`~tamprl.tamp.expert.ExpertPolicy` whose episodes, a ``share`` of them,
-    start with the learner at the controls for a uniform 1..``max_steps`` steps.
+    start with the learner at the controls for a uniform 1..``max_steps`` steps. Their
+    rows carry ``after_learner``: the collector puts the expert's ones in the
+    exploration buffers, which ``train.mix`` gives their share of every batch (a round's
+    few thousand rows would be lost in the base buffers' hundreds of thousands).
 
     The learner is the shipped-policy file at ``learner_path``, read again at an
     episode's start whenever the trainer has replaced it (collector workers live in
@@ -45,7 +49,7 @@ class LearnerLead(TensorDictModuleBase):
         self._learner = None
         self._stamp = None
         self._lead: dict[int, int] = {}  # env row -> steps the learner drives this episode
-        self.in_keys, self.out_keys = list(expert.in_keys), list(expert.out_keys)
+        self.in_keys, self.out_keys = list(expert.in_keys), [*expert.out_keys, keys.AFTER_LEARNER]
         self.led_steps = 0  # rows the learner drove (their transitions are not kept)
 
     def _refresh(self) -> None:
@@ -78,9 +82,9 @@ class LearnerLead(TensorDictModuleBase):
             self.expert.restart(int(b))
         led = np.array([steps[b] < self._lead.get(b, 0) for b in range(len(steps))])
         out = self.expert.act(tensordict, active=~led)
+        after = torch.tensor([self._lead.get(b, 0) > 0 for b in range(len(steps))])
+        out.set(keys.AFTER_LEARNER, after.reshape(out.batch_size))
         if led.any():
-            import torch
-
             shape = out.batch_size
             with torch.no_grad():
                 learner = self._learner(out.select(*self._learner.in_keys, strict=False).clone())

@@ -153,7 +153,8 @@ class ImitationTrainer:
                 run_dir=self.run_dir, learner_lead=self._learner_lead,
             )
         stats = self._collector.collect(r.collect.episodes_per_round, self.task_buffer, self.motion_buffer,
-                                        desc=f"round {self.round + 1}: expert episodes", progress=self.progress)
+                                        desc=f"round {self.round + 1}: expert episodes", progress=self.progress,
+                                        explore_buffers=(self.buffers["explore_task"], self.buffers["explore_motion"]))
         self.episodes_collected += stats.episodes
         return stats.to_dict()
 
