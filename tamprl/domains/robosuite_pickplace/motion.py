@@ -159,20 +159,21 @@ def grasp_yaws(world: World, i: int, current_yaw: float, rng: np.random.Generato
             cands.append(float(rng.uniform(-np.pi, np.pi)))
     else:
         cands = [base + a for a in allowed]
-
-    def wrap(c: float) -> float:
-        return current_yaw + (c - current_yaw + np.pi / 2) % np.pi - np.pi / 2
-
-    out = [wrap(c) for c in cands]
+    out = [_near_hand(c, current_yaw) for c in cands]
     if across is not None:  # most across the neighbour first
         return sorted(out, key=lambda c: -abs(np.sin(c - (across - np.pi / 2))))
     return sorted(out, key=lambda c: abs(c - current_yaw))
 
 
+def _near_hand(yaw: float, current_yaw: float) -> float:
+    """``yaw`` or ``yaw + pi``, whichever is within pi/2 of ``current_yaw`` (the hand is symmetric)."""
+    return current_yaw + (yaw - current_yaw + np.pi / 2) % np.pi - np.pi / 2
+
+
 def nearest_grasp_yaw(world: World, i: int, current_yaw: float) -> float:
-    """Object i's allowed grasp yaw nearest ``current_yaw`` (the hand is symmetric: within pi/2)."""
+    """Object i's allowed grasp yaw nearest ``current_yaw``."""
     base = yaw_of(quat_to_mat(world.obj_quat[i]))
-    cands = [current_yaw + (base + a - current_yaw + np.pi / 2) % np.pi - np.pi / 2 for a in scene.GRASP_YAWS[world.names[i]]]
+    cands = [_near_hand(base + a, current_yaw) for a in scene.GRASP_YAWS[world.names[i]]]
     return float(min(cands, key=lambda c: abs(c - current_yaw)))
 
 
