@@ -9,6 +9,7 @@ that ended with no supervision at all.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import logging
@@ -249,18 +250,21 @@ def _eval_main(argv: list[str]) -> int:
     parser.add_argument("--torch", action="store_true",
                         help="run the policy through its torch modules, not the domain's faster stand-in (the "
                              "reference: the same episodes)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="processes that share the episodes (1..64; the same problems and outcomes)")
     parser.add_argument("settings", nargs="*", metavar="KEY=VALUE",
                         help="the domain's settings for the test (its recipe section), e.g. targets=edges")
     args = parser.parse_args(argv)
+    from tamprl.eval_pool import EvalPool
     from tamprl.evaluation import evaluate
     from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.recipes import RecipeError, domain_for_test
     from tamprl.training.checkpoints import load_policy
 
     small_net_cpu_mode()
-    if args.episodes < 1 or args.seed < 0:
-        print(f"tamprl eval: --episodes must be >= 1 and --seed >= 0, got {args.episodes} and {args.seed}",
-              file=sys.stderr)
+    if args.episodes < 1 or args.seed < 0 or not 1 <= args.workers <= 64:
+        print(f"tamprl eval: --episodes must be >= 1, --seed >= 0 and --workers in 1..64, got {args.episodes}, "
+              f"{args.seed} and {args.workers}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         policy, recipe = load_policy(args.checkpoint)
@@ -273,8 +277,10 @@ def _eval_main(argv: list[str]) -> int:
     except (ValueError, FileNotFoundError, RecipeError) as exc:
         print(f"tamprl eval: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    res = evaluate(policy, domain, args.episodes, args.seed, progress=not args.json and sys.stderr.isatty(),
-                   fast=not args.torch)
+    with contextlib.ExitStack() as stack:
+        pool = stack.enter_context(EvalPool(args.workers)) if args.workers > 1 else None
+        res = evaluate(policy, domain, args.episodes, args.seed, progress=not args.json and sys.stderr.isatty(),
+                       fast=not args.torch, pool=pool, recipe=recipe)
     test = domain.config.for_evaluation()
     out = {"checkpoint": args.checkpoint, "domain": recipe.domain_name, "policy": recipe.policy.kind,
            "settings": dataclasses.asdict(test), **res.to_dict()}

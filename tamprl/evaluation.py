@@ -56,50 +56,84 @@ class EpisodeTrace:
         return cls(task, roll[keys.TASK_PARAMS].reshape(len(task), -1).numpy(), obs)
 
 
+@dataclass
+class EpisodeOutcome:
+    """What :func:`evaluate` keeps of one held-out episode (a worker sends it back)."""
+
+    seed: int
+    ok: bool
+    steps: int
+    reduced: float  # percent of the goal distance removed
+    measures: dict
+    points: np.ndarray | None = None  # the robot's path, for the run log's first episodes
+    trace: EpisodeTrace | None = None  # a failure's, when asked for
+    problem: object = None  # a failure's problem, when a trace is asked for
+
+
+@torch.no_grad()
+def run_episode(domain, env, policy, seed: int, light: bool, trace: bool = False, keep_points: bool = False) -> EpisodeOutcome:
+    """One held-out episode of problem ``seed`` in ``env`` (``light``: a fast policy's
+    NumPy loop, else ``env.rollout``)."""
+    td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed])))
+    d0 = env.initial_distance()
+    if light:
+        ok, points, tr = _advance_episode(domain, env, policy, td, trace=trace)
+        steps = len(points)
+    else:
+        roll = env.rollout(env.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
+        ok, steps = bool(roll["next", keys.SUCCESS].any()), roll.shape[0]
+        points = np.array([domain.robot_point(o) for o in roll["next", keys.OBSERVATION].numpy()])
+        # flat and PPO policies choose no abstract action: nothing to trace
+        tr = EpisodeTrace.from_rollout(roll) if trace and not ok and keys.TASK in roll.keys() else None
+    failed = trace and not ok
+    return EpisodeOutcome(seed, ok, steps, 100.0 * (d0 - env.goal_distance()) / max(d0, 1e-9),
+                          {k: bool(v) for k, v in domain.episode_measures(env).items()},
+                          points if keep_points else None, tr if failed else None, env.problem if failed else None)
+
+
 @torch.no_grad()
 def evaluate(policy, domain, episodes: int, seed: int, progress: bool = False, pixels: bool = False,
              pixel_size: int = 80, run_log=None, log_rollouts: int = 3, weights_version: int = 0,
-             on_failure=None, fast: bool = True) -> EvalResult:
+             on_failure=None, fast: bool = True, pool=None, recipe=None) -> EvalResult:
     """Roll the learned policy out on ``domain``'s held-out problems seeded seed,
     seed+1, ...: no planner. The first ``log_rollouts`` episodes go to ``run_log``
     (robot path, outcome). ``on_failure(trace, problem)`` sees each failed episode's
     :class:`EpisodeTrace`, None for a policy without abstract actions (flat, PPO).
     ``fast``: the policy runs as the domain's faster stand-in where it has one (the
-    same actions, one state a step); false: through its torch modules."""
+    same actions, one state a step); false: through its torch modules. ``pool``
+    (an :class:`~tamprl.eval_pool.EvalPool`, with the ``recipe`` that builds the
+    policy): the episodes run in its worker processes, the same problems and outcomes."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
-    if fast:
-        policy = domain.fast_policy(policy)
-    # Without pixels a fast policy steps the env through the domain's advance: the same
-    # episode without TensorDicts (and, for a failure analysis, the same trace).
-    light = fast and hasattr(policy, "act") and not pixels
-    env = domain.make_env(seed=seed, pixels=pixels, pixel_size=pixel_size, evaluation=True)
-    succ, reduced, lengths, measured = 0, [], [], {}
-    for i in tqdm(range(episodes), desc="eval", leave=False, disable=not progress):
-        td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed + i])))
-        d0 = env.initial_distance()
-        if light:
-            ok, points, trace = _advance_episode(domain, env, policy, td, trace=on_failure is not None)
-            steps = len(points)
-        else:
-            roll = env.rollout(env.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
-            ok, steps = bool(roll["next", keys.SUCCESS].any()), roll.shape[0]
-            points = np.array([domain.robot_point(o) for o in roll["next", keys.OBSERVATION].numpy()])
-            # flat and PPO policies choose no abstract action: nothing to trace
-            traced = on_failure is not None and not ok and keys.TASK in roll.keys()
-            trace = EpisodeTrace.from_rollout(roll) if traced else None
-        succ += ok
-        if not ok and on_failure is not None:
-            on_failure(trace, env.problem)
-        reduced.append(100.0 * (d0 - env.goal_distance()) / max(d0, 1e-9))
-        for k, v in domain.episode_measures(env).items():
-            measured[k] = measured.get(k, 0) + bool(v)
-        if ok:
-            lengths.append(steps)
-        if run_log is not None and i < log_rollouts:
-            run_log.log_rollout("evaluator", seed + i, ok, steps, points, weights_version)
-    return EvalResult(succ / episodes, float(np.mean(reduced)), float(np.mean(lengths)) if lengths else float("nan"),
-                      episodes, {k: n / episodes for k, n in measured.items()})
+    seeds = range(seed, seed + episodes)
+    keep = set(seeds[:log_rollouts]) if run_log is not None else set()
+    trace = on_failure is not None
+    if pool is not None and not pixels:
+        if recipe is None:
+            raise ValueError("evaluate: a pool rebuilds the policy from its recipe; pass recipe=")
+        outcomes = pool.run(recipe, policy, domain, seeds, fast=fast, trace=trace, keep_points=keep,
+                            progress=progress)
+    else:
+        if fast:
+            policy = domain.fast_policy(policy)
+        # Without pixels a fast policy steps the env through the domain's advance: the same
+        # episode without TensorDicts (and, for a failure analysis, the same trace).
+        light = fast and hasattr(policy, "act") and not pixels
+        env = domain.make_env(seed=seed, pixels=pixels, pixel_size=pixel_size, evaluation=True)
+        outcomes = [run_episode(domain, env, policy, s, light, trace, s in keep)
+                    for s in tqdm(seeds, desc="eval", leave=False, disable=not progress)]
+    measured: dict = {}
+    for o in outcomes:
+        if not o.ok and on_failure is not None:
+            on_failure(o.trace, o.problem)
+        for k, v in o.measures.items():
+            measured[k] = measured.get(k, 0) + v
+        if o.points is not None:
+            run_log.log_rollout("evaluator", o.seed, o.ok, o.steps, o.points, weights_version)
+    lengths = [o.steps for o in outcomes if o.ok]
+    return EvalResult(sum(o.ok for o in outcomes) / episodes, float(np.mean([o.reduced for o in outcomes])),
+                      float(np.mean(lengths)) if lengths else float("nan"), episodes,
+                      {k: n / episodes for k, n in measured.items()})
 
 
 def _advance_episode(domain, env, policy, td, trace: bool = False) -> tuple[bool, np.ndarray, EpisodeTrace | None]:

@@ -82,6 +82,9 @@ class TrainConfig:
 class EvalConfig:
     episodes: int = 20
     seed: int = EVAL_SEED_START  # held-out problem seeds start here; training seeds never reach it
+    # processes that share a round's evaluation (tamprl/eval_pool.py); 1: the training
+    # process alone. Pays where an episode is slow (robosuite), not in 2D.
+    workers: int = 1
 
 
 @dataclass
@@ -262,7 +265,8 @@ def _check(value, hint, key: str, blame: _Where):
         except ValueError:
             pass
     if not isinstance(value, hint) or (hint is int and isinstance(value, bool)):
-        raise RecipeError(f"{blame(key)}: {key} must be {hint.__name__}, got {value!r}")
+        what = getattr(hint, "__name__", None) or str(hint).replace("NoneType", "null")  # bool | None: "bool | null"
+        raise RecipeError(f"{blame(key)}: {key} must be {what}, got {value!r}")
     return value
 
 
@@ -450,6 +454,8 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
                                 f"{tr.batch_size} and {tr.steps_per_round}")
     if recipe.eval.episodes < 1:
         bad("eval.episodes", f"eval.episodes must be at least 1, got {recipe.eval.episodes}")
+    if not 1 <= recipe.eval.workers <= 64:
+        bad("eval.workers", f"eval.workers must be in 1..64 (evaluation processes), got {recipe.eval.workers}")
     if recipe.eval.seed < EVAL_SEED_START:
         bad("eval.seed", f"eval.seed must be >= {EVAL_SEED_START} (training problems use the seeds below it), "
                          f"got {recipe.eval.seed}")

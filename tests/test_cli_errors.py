@@ -26,7 +26,8 @@ def _cli(capsys, *args) -> tuple[int, str, str]:
 
 
 @pytest.mark.parametrize("args,needle", [
-    (("--seed", "-5"), "--seed >= 0, got 100 and -5"),
+    (("--seed", "-5"), "--seed >= 0 and --workers in 1..64, got 100, -5 and 1"),
+    (("--workers", "0"), "--workers in 1..64, got 100, 1000000 and 0"),
     (("--episodes", "0"), "--episodes must be >= 1"),
     (("--episodes", "-2"), "--episodes must be >= 1"),
     (("--targets", "corners"), "domain.targets must be one of row"),

@@ -223,3 +223,28 @@ def test_numpy_policy_follows_the_torch_policy_and_evaluates_alike():
     for field in ("task", "params", "obs"):
         assert np.array_equal(getattr(trace, field), getattr(reference, field)), field
     assert classify(trace, problem, 5) == classify(reference, env.problem, 5)
+
+
+@pytest.mark.results
+def test_an_evaluation_pool_runs_the_same_problems_in_worker_processes():
+    """Two worker processes share the episodes: the same seeded problems come back in
+    order, with failures' traces and problems for the analysis, and outcomes that agree
+    with one process's but for rounding (each worker steps its own env)."""
+    from tamprl.eval_pool import EvalPool
+
+    policy, recipe, domain = shipped("5obj-noprox-task")
+    serial_failed, pool_failed = [], []
+    serial = evaluate(policy, domain, 6, 2_000_004, on_failure=lambda trace, problem: serial_failed.append(problem.seed))
+    with EvalPool(2) as pool:
+        got = evaluate(policy, domain, 6, 2_000_004, pool=pool, recipe=recipe,
+                       on_failure=lambda trace, problem: pool_failed.append((trace, problem)))
+        again = evaluate(policy, domain, 6, 2_000_004, pool=pool, recipe=recipe)  # the workers are reused
+    assert got.episodes == again.episodes == 6
+    assert got.success_rate >= 4 / 6 - 1e-9 and serial.success_rate >= 4 / 6 - 1e-9
+    seeds = [problem.seed for _, problem in pool_failed]
+    assert seeds == sorted(seeds) and set(seeds) <= set(range(2_000_004, 2_000_010))
+    assert len(set(seeds) ^ set(serial_failed)) <= 1  # rounding may flip one episode, not more
+    assert all(len(trace) > 0 and trace.obs.shape[0] == len(trace) + 1 for trace, _ in pool_failed)
+    assert again.success_rate == got.success_rate
+    with pytest.raises(ValueError, match="recipe="):
+        evaluate(policy, domain, 2, 2_000_004, pool=pool)

@@ -94,12 +94,14 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--seed", type=int, default=2_000_000, help="first held-out problem seed")
     ap.add_argument("--out", default="docs/results_robosuite")
+    ap.add_argument("--workers", type=int, default=2, help="evaluation processes (tamprl/eval_pool.py)")
     ap.add_argument("--reuse", action="store_true",
                     help="keep OUT.json's rows for cells not evaluated now (same settings, unchanged checkpoint)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     import torch
 
+    from tamprl.eval_pool import EvalPool
     from tamprl.evaluation import evaluate
     from tamprl.policies.cpu import small_net_cpu_mode
     from tamprl.recipes import RecipeError, domain_for_test
@@ -108,6 +110,7 @@ def main() -> None:
     small_net_cpu_mode()
     settings = {"seed": args.seed, "episodes": args.episodes}
     rows = []
+    pool = EvalPool(args.workers) if args.workers > 1 else None
     for spec in args.checkpoints:
         label, _, path = spec.rpartition("=") if "=" in spec else ("", "", spec)
         policy, recipe = load_policy(path)
@@ -120,7 +123,7 @@ def main() -> None:
         except RecipeError as exc:
             raise SystemExit(f"results_robosuite: {path}: {exc}") from None
         t = time.perf_counter()
-        ev = evaluate(policy, domain, args.episodes, args.seed, progress=True)
+        ev = evaluate(policy, domain, args.episodes, args.seed, progress=True, pool=pool, recipe=recipe)
         state = torch.load(path, weights_only=False)
         by_time, by_plans = curves(state.get("history", []))
         rows.append({
@@ -132,6 +135,8 @@ def main() -> None:
         print(f"{label:<20} {rows[-1]['objects']:<12} {test or 'full goals':<12} robosuite {100 * ev.success_rate:5.1f}%  "
               f"0.12 m {100 * ev.measures.get('within_12cm', float('nan')):5.1f}%  ({path})", flush=True)
 
+    if pool is not None:
+        pool.close()
     out = Path(args.out)
     if args.reuse:
         rows = reused(out.with_suffix(".json"), rows, settings,

@@ -23,5 +23,6 @@ policy:
   motion_hidden: [64, 64]
 eval:
   episodes: 20
+  workers: 2  # a failing policy's 20 episodes took up to 75 s on one core
 buffers:
   capacity: 500000

@@ -88,6 +88,7 @@ class PolicyInputs:
     logit_prior: Callable | None = None  # (observation, goal) -> bias on π_hi's logits
     slot_rule: Callable | None = None  # (observation, goal, task, params) -> params
     motion_entries: tuple[int, ...] | None = None  # π_lo reads only these observation entries
+    motion_entry_scales: torch.Tensor | None = None  # and scales them so (None: unscaled)
     # the datasets' attention labels (``Domain.expert_attention``) are not the policy's
     # attention: π_lo's loss recomputes it from the rows
     recompute_attention: bool = False

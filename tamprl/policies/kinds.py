@@ -52,7 +52,7 @@ def hierarchical(domain, cfg) -> HierarchicalPolicy:
     motion = MotionPolicy(
         inputs.motion_keys, _dims(domain, inputs.motion_keys), inputs.attention_dim, _action_dim(domain),
         len(vocab.schemas), tuple(cfg.motion_hidden), input_scales=inputs.motion_scales,
-        observation_entries=inputs.motion_entries,
+        observation_entries=inputs.motion_entries, entry_scales=inputs.motion_entry_scales,
     )
     return HierarchicalPolicy(task, AttentionModule(inputs.attention), motion)
 

@@ -37,13 +37,15 @@ class MotionPolicy(TensorDictModuleBase):
     row runs only its own net."""
 
     def __init__(self, in_keys, in_dims, attention_dim: int, action_dim: int, n_types: int,
-                 hidden: tuple[int, ...] = (64, 64), input_scales=None, observation_entries=None):
+                 hidden: tuple[int, ...] = (64, 64), input_scales=None, observation_entries=None,
+                 entry_scales=None):
         """``in_keys``, ``in_dims``: the entries π_lo reads besides the attention, and
         their sizes. ``input_scales``: their per-entry scales (see :class:`InputScale`);
         the attention features enter as they are. ``observation_entries``: read only
         these entries of the observation, unscaled, and nothing else (the 2D domain's
         ``motion_inputs: relative``): no position is left, so a target moved where
-        training never went looks like one it has seen."""
+        training never went looks like one it has seen. ``entry_scales``: those entries'
+        scales (robosuite's ``motion_inputs: robot``); None leaves them unscaled."""
         super().__init__()
         self.relative = observation_entries is not None
         self.own_keys = [keys.OBSERVATION] if self.relative else list(in_keys)
@@ -54,11 +56,16 @@ class MotionPolicy(TensorDictModuleBase):
         if self.relative:
             self.register_buffer("observation_entries", torch.as_tensor(observation_entries, dtype=torch.long))
             width = len(observation_entries)
+        # derived from the domain, so not in the state dict
+        self.register_buffer("entry_scales", None if entry_scales is None else
+                             torch.as_tensor(entry_scales, dtype=torch.float32), persistent=False)
         self.nets = nn.ModuleList(mlp(width + attention_dim, action_dim, hidden) for _ in range(n_types))
 
     def controls(self, td) -> torch.Tensor:
         if self.relative:
             own = td.get(keys.OBSERVATION)[..., self.observation_entries]
+            if self.entry_scales is not None:
+                own = own * self.entry_scales
         else:
             own = self.scale(*(td.get(k) for k in self.own_keys))
         x = torch.cat([own, td.get(keys.ATTENTION)], dim=-1)

@@ -15,6 +15,7 @@ from tamprl.data.collection import SupervisionCollector
 from tamprl.data.run_log import RunLog
 from tamprl.data.sampling import StorageSampler
 from tamprl.data import keys
+from tamprl.eval_pool import EvalPool
 from tamprl.evaluation import evaluate
 from tamprl.objectives import MotionImitationLoss, TaskImitationLoss
 from tamprl.policies import HierarchicalPolicy
@@ -82,6 +83,7 @@ class ImitationTrainer:
         self._samplers: dict = {}  # (buffer, keys) -> StorageSampler
         self.runtime_state: dict = {}  # what a runtime keeps in the checkpoint (the Ray one: the last row batch)
         self._collector: SupervisionCollector | None = None
+        self._eval_pool: EvalPool | None = None  # eval.workers > 1: started at the first round's end
         self.run_log = RunLog(self.run_dir)  # events for tamprl export-mcap
         self._maybe_resume()
 
@@ -317,8 +319,10 @@ class ImitationTrainer:
         ``elapsed`` (run seconds so far) replaces ``start`` where the clock is another
         process's (the Ray training actor)."""
         r = self.recipe
+        if r.eval.workers > 1 and self._eval_pool is None:
+            self._eval_pool = EvalPool(r.eval.workers)
         ev = evaluate(self.eval_policy, self.domain, r.eval.episodes, r.eval.seed, run_log=self.run_log,
-                      weights_version=self.round + 1)
+                      weights_version=self.round + 1, pool=self._eval_pool, recipe=r)
         self.round += 1
         self.elapsed = elapsed if elapsed is not None else time.perf_counter() - start
         # plans delivered this round: 0 flags a round that taught nothing (see round_line)
@@ -337,7 +341,10 @@ class ImitationTrainer:
         return row
 
     def close(self) -> None:
-        """Stops the collector's worker processes."""
+        """Stops the collector's and the evaluation's worker processes."""
+        if self._eval_pool is not None:
+            self._eval_pool.close()
+            self._eval_pool = None
         if self._collector is not None:
             self._collector.shutdown()
             self._collector = None

@@ -54,7 +54,7 @@ def test_input_scales_fit_the_observation_and_the_attention_is_scaled(can, can_e
 def test_symmetric_yaw_sees_an_object_turned_by_its_grasp_symmetry_as_the_same():
     """The milk turned by 90 degrees about z (the cereal by 180) needs the same wrist turn:
     with ``symmetric_yaw`` π_lo's attention says so; the can's yaw adds nothing."""
-    domain = make_domain("robosuite-pickplace", {"objects": "cereal,milk", "symmetric_yaw": True})
+    domain = make_domain("robosuite-pickplace", {"objects": "cereal,milk", "symmetric_yaw": True, "object_kind": False})
     inputs = domain.policy_inputs()
     assert inputs.attention_dim == F.ATTENTION_DIM + F.SYMMETRIC_YAW_DIM
     objects = domain.objects  # ("milk", "cereal")
@@ -75,6 +75,54 @@ def test_symmetric_yaw_sees_an_object_turned_by_its_grasp_symmetry_as_the_same()
     o = torch.from_numpy(F.encode(np.zeros(7), np.zeros(2), np.zeros(3), site_rot, np.array([[0.1, 0.0, 0.8]]),
                                   np.array([turn(1.0)]), np.zeros((1, 3))))
     assert torch.allclose(can.attention(o, torch.tensor(0), torch.tensor([0]), torch.ones(1))[-2:], torch.tensor([1.0, 0.0]))
+
+
+def test_with_two_objects_the_attention_names_the_actions_object_kind():
+    """One control network per schema serves the milk and the cereal, whose grasps differ:
+    the attention ends with the action's object's kind; a one-object scene's does not."""
+    domain = make_domain("robosuite-pickplace", {"objects": "cereal,milk"})
+    inputs = domain.policy_inputs()
+    assert inputs.attention_dim == F.ATTENTION_DIM + F.KIND_DIM
+    obs = torch.from_numpy(F.encode(np.zeros(7), np.zeros(2), np.zeros(3), np.eye(3),
+                                    np.array([[0.1, 0.0, 0.8], [0.0, 0.1, 0.8]]), np.array([np.eye(3)] * 2),
+                                    np.zeros((2, 3))))
+    for i, name in enumerate(domain.objects):  # ("milk", "cereal")
+        att = inputs.attention(obs, torch.tensor(0), torch.tensor([i]), torch.ones(2))
+        assert att.shape[-1] == inputs.attention_dim
+        assert torch.allclose(att[:F.ATTENTION_DIM], obs[F.object_block(2, i)] * torch.tensor(F.OBJECT_SCALES))
+        assert att[F.ATTENTION_DIM:].tolist() == [float(k == name) for k in ("milk", "bread", "cereal", "can")]
+    assert make_domain("robosuite-pickplace", {"objects": "can"}).policy_inputs().attention_dim == F.ATTENTION_DIM
+    off = make_domain("robosuite-pickplace", {"objects": "cereal,milk", "object_kind": False}).policy_inputs()
+    assert off.attention_dim == F.ATTENTION_DIM
+
+
+def test_robot_motion_inputs_make_an_action_blind_to_the_other_objects():
+    """``motion_inputs: robot``: π_lo reads the arm's and fingers' entries (scaled) and the
+    attention, so moving the other object changes no control, and moving the action's
+    own object does; the networks' width says what they read."""
+    from tensordict import TensorDict
+
+    from tamprl.policies.kinds import build_policy
+    from tamprl.recipes import recipe_from_dict
+
+    recipe = recipe_from_dict({"domain": {"name": "robosuite-pickplace", "objects": "cereal,milk",
+                                          "motion_inputs": "robot"}}, "<test>")
+    policy = build_policy(recipe)
+    inputs = recipe.make_domain().policy_inputs()
+    assert policy.motion_policy.nets[0][0].in_features == F.OBJECTS_START + inputs.attention_dim
+    obs = torch.randn(F.obs_dim(2), generator=torch.Generator().manual_seed(0))
+    controls = []
+    for moved in (None, 1, 0):  # the action names object 0 (the milk)
+        o = obs.clone()
+        if moved is not None:
+            o[F.object_block(2, moved)] += 0.5
+        td = TensorDict({keys.OBSERVATION: o, keys.GOAL: torch.ones(2), keys.TASK: torch.tensor(0),
+                         keys.TASK_PARAMS: torch.tensor([0])}, [])
+        with torch.no_grad():
+            controls.append(policy.motion_policy.controls(policy.attention(td)))  # before the tanh
+    assert torch.equal(controls[0], controls[1]) and not torch.allclose(controls[0], controls[2])
+    with pytest.raises(Exception, match="domain.motion_inputs must be one of full, robot"):
+        make_domain("robosuite-pickplace", {"objects": "can", "motion_inputs": "objects"})
 
 
 def test_a_grasp_ends_when_the_fingers_rest_on_the_object(can, can_env):

@@ -13,6 +13,7 @@ OBJECTS = ("milk", "bread", "cereal", "can")
 # the object sets the paper and its code evaluate (``all`` is every object)
 NAMED_SETS = {"all": OBJECTS}
 ROBOTS = ("Sawyer",)
+MOTION_INPUTS = ("full", "robot")
 
 
 def parse_objects(spec: str) -> tuple[str, ...]:
@@ -34,7 +35,7 @@ def parse_objects(spec: str) -> tuple[str, ...]:
 
 @dataclass
 class RoboSuitePickPlaceConfig(DomainConfig):
-    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw")
+    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw", "object_kind", "motion_inputs")
 
     # the objects in the scene, each to its own compartment of the right bin:
     # can | milk | bread | cereal | cereal,milk | all (any comma-separated subset)
@@ -54,6 +55,19 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     # symmetry, as (cos kθ, sin kθ) (see features.attention): what a milk or cereal
     # approach must turn the wrist by is then a smooth function of the input
     symmetric_yaw: bool = False
+    # π_lo's attention also says which kind of object the action names (one-hot over
+    # robosuite's four): a schema's control network serves every object, and their grasps
+    # differ (height, yaws, finger closure). None: on when the scene holds two or more.
+    object_kind: bool | None = None
+
+    # what π_lo's control networks read besides the attention: "full", the whole
+    # observation (every object's block); "robot", the arm's and the fingers' own entries
+    # only, so an action on one object looks the same whatever else stands in the scene
+    motion_inputs: str = "full"
+
+    @property
+    def kind_in_attention(self) -> bool:
+        return len(self.object_names) > 1 if self.object_kind is None else bool(self.object_kind)
 
     @property
     def object_names(self) -> tuple[str, ...]:
@@ -74,6 +88,8 @@ class RoboSuitePickPlaceConfig(DomainConfig):
         for key in ("goal_sizes", "eval_goal_sizes"):
             if any(not 1 <= k <= len(names) for k in getattr(self, key)):
                 bad(key, f"must lie in 1..{len(names)} (the number of objects)")
+        if self.motion_inputs not in MOTION_INPUTS:
+            bad("motion_inputs", f"must be one of {', '.join(MOTION_INPUTS)}")
         if not 0.0 <= self.clearance <= 0.05:
             bad("clearance", "must be in [0, 0.05] m")
 

@@ -363,14 +363,19 @@ class RoboSuitePickPlaceDomain(Domain):
         n = len(self.objects)
         obs, goal = F.input_scales(n), torch.ones(n)  # the goal is a 0/1 flag per object
         orders = F.grasp_orders(self.objects) if self.config.symmetric_yaw else None
+        kinds = F.object_kinds(self.objects) if self.config.kind_in_attention else None
+        robot_only = self.config.motion_inputs == "robot"
         return PolicyInputs(
             task_keys=(keys.OBSERVATION, keys.GOAL),
-            motion_keys=(keys.OBSERVATION,),
+            motion_keys=() if robot_only else (keys.OBSERVATION,),
             flat_keys=(keys.OBSERVATION, keys.GOAL),
-            attention=lambda o, t, p, g: F.attention(o, t, p, n, orders),
-            attention_dim=F.ATTENTION_DIM + (F.SYMMETRIC_YAW_DIM if orders is not None else 0),
+            attention=lambda o, t, p, g: F.attention(o, t, p, n, orders, kinds),
+            attention_dim=(F.ATTENTION_DIM + (F.SYMMETRIC_YAW_DIM if orders is not None else 0)
+                           + (F.KIND_DIM if kinds is not None else 0)),
             task_scales=[obs, goal],
             motion_scales=[obs],
             flat_scales=[obs, goal],
             recompute_attention=True,  # buffers keep the observation; the attention follows the scales
+            motion_entries=tuple(range(F.OBJECTS_START)) if robot_only else None,
+            motion_entry_scales=obs[:F.OBJECTS_START] if robot_only else None,
         )

@@ -64,6 +64,9 @@ class RoboSuitePickPlaceEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         seed = reset_seed(tensordict, self._rng)
+        # the observation noise of an episode follows its problem alone, so an evaluation
+        # split over workers (eval_pool) sees what one env stepping every seed would
+        self._noise_rng = np.random.default_rng([int(seed), 1])
         S.reset_scene(self.rs, ",".join(self.objects), seed)
         self._start(self.domain.problem_from_scene(self.rs, seed, self.evaluation))
         return self._observe(None)

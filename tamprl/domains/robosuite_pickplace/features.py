@@ -113,24 +113,40 @@ def grasp_orders(objects: tuple[str, ...]) -> torch.Tensor:
     return torch.tensor([0.0 if GRASP_YAWS[o] is None else 2.0 * len(GRASP_YAWS[o]) for o in objects])
 
 
+def object_kinds(objects: tuple[str, ...]) -> torch.Tensor:
+    """(n_objects, 4): each object's kind, one-hot over robosuite's four objects."""
+    from tamprl.domains.robosuite_pickplace.config import OBJECTS
+
+    return torch.eye(len(OBJECTS))[[OBJECTS.index(o) for o in objects]]
+
+
+KIND_DIM = 4
+
+
 def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int,
-              orders: torch.Tensor | None = None) -> torch.Tensor:
+              orders: torch.Tensor | None = None, kinds: torch.Tensor | None = None) -> torch.Tensor:
     """(..., 12): the action's object's block of the observation (where it is from the
     hand, how it is turned, how far from its target), scaled like the observation: what
     π_lo's control networks need. With ``orders`` (``grasp_orders``), (..., 14): also the
     object's yaw in the hand's frame as (cos kθ, sin kθ) for its grasp symmetry k. The
     wrist turn an approach needs is θ modulo 2π/k: from θ itself a control network must
     learn a k-toothed sawtooth, and near each tooth's edge it averages two turns into
-    none (a milk approach ended 29° off and the fingers jammed on the carton's corners)."""
+    none (a milk approach ended 29° off and the fingers jammed on the carton's corners).
+    With ``kinds`` (``object_kinds``), the object's kind follows (4 more): one control
+    network per schema serves every object, and without it a cereal+milk network had to
+    guess from the target displacement which object's grasp to reach for."""
     per = observation[..., OBJECTS_START:OBJECTS_START + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
     i = params[..., 0].clamp(0, n_objects - 1).long()
     block = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
     block = block * _OBJECT_SCALES.to(block.dtype)
-    if orders is None:
-        return block
-    k = orders.to(block.dtype)[i]
-    theta = torch.atan2(block[..., 4], block[..., 3])  # the object's x axis in the hand's frame (rotation x1)
-    return torch.cat([block, torch.stack([torch.cos(k * theta), torch.sin(k * theta)], dim=-1)], dim=-1)
+    parts = [block]
+    if orders is not None:
+        k = orders.to(block.dtype)[i]
+        theta = torch.atan2(block[..., 4], block[..., 3])  # the object's x axis in the hand's frame (rotation x1)
+        parts.append(torch.stack([torch.cos(k * theta), torch.sin(k * theta)], dim=-1))
+    if kinds is not None:
+        parts.append(kinds.to(block.dtype)[i])
+    return torch.cat(parts, dim=-1) if len(parts) > 1 else block
 
 
 # Seeded scenes whose observations give each entry's initial range (the all-noisy condition).
