@@ -46,9 +46,10 @@ class EvalPool:
             except BrokenProcessPool as exc:
                 for g in futures:
                     g.cancel()
-                raise EvalWorkerError(f"an evaluation worker died while episode seed {s} ran ({exc}); "
-                                      "a run's checkpoint is intact: rerun or resume (a script that starts a pool needs "
-                                      "`if __name__ == '__main__':`, as spawned workers import it)") from None
+                raise EvalWorkerError(
+                    f"an evaluation worker died while episode seed {s} ran ({exc}); a run's checkpoint is intact: "
+                    "rerun or resume (a script that starts a pool needs `if __name__ == '__main__':`, as spawned "
+                    "workers import it)") from None
         return out
 
     def close(self) -> None:

@@ -71,7 +71,8 @@ class EpisodeOutcome:
 
 
 @torch.no_grad()
-def run_episode(domain, env, policy, seed: int, light: bool, trace: bool = False, keep_points: bool = False) -> EpisodeOutcome:
+def run_episode(domain, env, policy, seed: int, light: bool, trace: bool = False,
+                keep_points: bool = False) -> EpisodeOutcome:
     """One held-out episode of problem ``seed`` in ``env`` (``light``: a fast policy's
     NumPy loop, else ``env.rollout``)."""
     td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed])))

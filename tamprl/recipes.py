@@ -85,6 +85,10 @@ class EvalConfig:
     # processes that share a round's evaluation (tamprl/eval_pool.py); 1: the training
     # process alone. Pays where an episode is slow (robosuite), not in 2D.
     workers: int = 1
+    # validate every this many rounds (rounds 1, 1 + k, ... and the last); the rounds between carry
+    # the last figures, with ``eval_round`` saying whose they are. A robosuite validation
+    # of a failing policy costs as much as the round's expert episodes.
+    every: int = 1
 
 
 @dataclass
@@ -454,6 +458,8 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
                                 f"{tr.batch_size} and {tr.steps_per_round}")
     if recipe.eval.episodes < 1:
         bad("eval.episodes", f"eval.episodes must be at least 1, got {recipe.eval.episodes}")
+    if recipe.eval.every < 1:
+        bad("eval.every", f"eval.every must be at least 1 (rounds between validations), got {recipe.eval.every}")
     if not 1 <= recipe.eval.workers <= 64:
         bad("eval.workers", f"eval.workers must be in 1..64 (evaluation processes), got {recipe.eval.workers}")
     if recipe.eval.seed < EVAL_SEED_START:

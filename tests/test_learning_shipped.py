@@ -234,7 +234,8 @@ def test_an_evaluation_pool_runs_the_same_problems_in_worker_processes():
 
     policy, recipe, domain = shipped("5obj-noprox-task")
     serial_failed, pool_failed = [], []
-    serial = evaluate(policy, domain, 6, 2_000_004, on_failure=lambda trace, problem: serial_failed.append(problem.seed))
+    serial = evaluate(policy, domain, 6, 2_000_004,
+                      on_failure=lambda trace, problem: serial_failed.append(problem.seed))
     with EvalPool(2) as pool:
         got = evaluate(policy, domain, 6, 2_000_004, pool=pool, recipe=recipe,
                        on_failure=lambda trace, problem: pool_failed.append((trace, problem)))

@@ -251,6 +251,21 @@ def test_train_cli_overrides_and_polish(tmp_path):
 
 
 @pytest.mark.slow
+def test_validation_every_other_round_in_worker_processes(tmp_path):
+    """``eval.every=2`` with ``eval.workers=2``: rounds 1 and 3 (the first and the last)
+    validate, in two worker processes; round 2 carries round 1's figures and says so."""
+    run = tmp_path / "run"
+    out = tamprl_cli("train", SMOKE, "--out", run, "train.rounds=3", "collect.episodes_per_round=1",
+                     "train.steps_per_round=5", "eval.episodes=2", "eval.every=2", "eval.workers=2", "--quiet")
+    assert out.returncode == 0, out.stderr
+    history = json.loads((run / "history.json").read_text())
+    assert [h["eval_round"] for h in history] == [1, 1, 3]
+    assert all(h["eval_episodes"] == 2 and 0.0 <= h["success_rate"] <= 1.0 for h in history)
+    assert history[1]["success_rate"] == history[0]["success_rate"]
+    assert history[1]["distance_reduced"] == history[0]["distance_reduced"]
+
+
+@pytest.mark.slow
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     """SIGKILL in the middle of round 2; the same command continues from round 1's
     checkpoint and buffers."""

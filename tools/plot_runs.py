@@ -16,6 +16,8 @@ import argparse
 import json
 from pathlib import Path
 
+from tamprl.training.reporting import validated
+
 
 def read_history(path: Path) -> tuple[Path, list[dict]]:
     """A run's rounds from its directory, a history JSON file, or a checkpoint (which
@@ -52,7 +54,8 @@ def main() -> None:
     runs = []  # (file, history, label), read once for both axes
     for spec in args.runs:
         path, _, label = spec.partition("=")
-        runs.append((*read_history(Path(path)), label or path))
+        hist_file, hist = read_history(Path(path))
+        runs.append((hist_file, validated(hist), label or path))  # not the rounds that carry a validation
     # Past ten runs the default cycle repeats its colours: tab20's dark shades, then its light ones.
     colors = plt.get_cmap("tab20").colors
     colors = colors[0::2] + colors[1::2]

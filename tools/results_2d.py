@@ -92,7 +92,8 @@ def main() -> None:
         rows.append({
             "label": label, "checkpoint": path, "objects": n, **ev.to_dict(),
             "train_min": round(state.get("elapsed", 0.0) / 60.0, 1),
-            "curve": [(h["wall_s"] / 60.0, h["success_rate"]) for h in history if "success_rate" in h],
+            "curve": [(h["wall_s"] / 60.0, h["success_rate"]) for h in history
+                      if "success_rate" in h and h.get("eval_round", h.get("round")) == h.get("round")],
             "eval_s": round(time.perf_counter() - t, 1), **settings, "sha256": sha256(path),
         })
         print(f"{label:<16} {n} obj  success {100 * ev.success_rate:5.1f}%  "

@@ -80,9 +80,9 @@ def curves(history: list[dict]) -> tuple[list, list]:
     """(wall-clock minutes, success) and (refined plans so far, success) per round."""
     plans, by_time, by_plans = 0, [], []
     for h in history:
-        if "success_rate" not in h:
-            continue
         plans += h.get("refined_plans_round", 0)
+        if "success_rate" not in h or h.get("eval_round", h.get("round")) != h.get("round"):
+            continue  # no validation, or a carried one (eval.every)
         by_time.append((h["wall_s"] / 60.0, h["success_rate"]))
         by_plans.append((plans, h["success_rate"]))
     return by_time, by_plans

@@ -26,7 +26,7 @@ from tamprl.seeds import derive
 from tamprl.tamp.handoff import LEARNER_FILE
 from tamprl.training.checkpoints import BEFORE_POLISH, CHECKPOINT, atomic_save, read_checkpoint, save_policy
 from tamprl.training.ema import WeightAverage
-from tamprl.training.reporting import log_round, plot_history, round_line
+from tamprl.training.reporting import EVAL_ROW_KEYS, log_round, plot_history, round_line
 
 ROUND_OWN = ("round", "wall_s")  # history-row keys a round's end sets itself
 POLISH_CHUNK = 100  # gradient steps between learning-rate updates and clock checks
@@ -319,17 +319,22 @@ class ImitationTrainer:
         ``elapsed`` (run seconds so far) replaces ``start`` where the clock is another
         process's (the Ray training actor)."""
         r = self.recipe
-        if r.eval.workers > 1 and self._eval_pool is None:
-            self._eval_pool = EvalPool(r.eval.workers)
-        ev = evaluate(self.eval_policy, self.domain, r.eval.episodes, r.eval.seed, run_log=self.run_log,
-                      weights_version=self.round + 1, pool=self._eval_pool, recipe=r)
+        last = next((h for h in reversed(self.history) if "success_rate" in h), None)
+        if last is None or self.round % r.eval.every == 0 or self.round + 1 >= r.train.rounds:  # rounds 1, 1 + k, ...
+            if r.eval.workers > 1 and self._eval_pool is None:
+                self._eval_pool = EvalPool(r.eval.workers)
+            ev = evaluate(self.eval_policy, self.domain, r.eval.episodes, r.eval.seed, run_log=self.run_log,
+                          weights_version=self.round + 1, pool=self._eval_pool, recipe=r)
+            figures = {**ev.as_row(), "eval_round": self.round + 1}
+        else:  # between validations: the last figures, marked as such
+            figures = {k: v for k, v in last.items() if k in EVAL_ROW_KEYS or k.endswith("_rate")}
         self.round += 1
         self.elapsed = elapsed if elapsed is not None else time.perf_counter() - start
         # plans delivered this round: 0 flags a round that taught nothing (see round_line)
         fresh = self.episodes_collected - self._episodes_at_round
         self._episodes_at_round = self.episodes_collected
         row = {"round": self.round, "wall_s": round(self.elapsed, 1), **stats, "refined_plans_round": fresh,
-               **ev.as_row(), **{f"{name}_buffer": len(buf) for name, buf in self.buffers.items()}}
+               **figures, **{f"{name}_buffer": len(buf) for name, buf in self.buffers.items()}}
         self.history.append(row)
         log_round(row, self.run_log, logger)
         if self.verbose:
