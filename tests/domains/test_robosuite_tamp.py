@@ -98,6 +98,26 @@ def test_an_object_in_the_way_is_moved_first(two):
     assert sol.actions[0] == "(moveto cereal)"
 
 
+def test_a_grasp_blocked_by_a_neighbour_replans_from_before_its_approach(two):
+    """Problem 2000002: the cereal box stands where the fingers must close on the milk
+    carton. The grasp's refinement fails and names the cereal; the replan starts where
+    the hand had not yet come over the milk, so the plan goes to the cereal first, with
+    no approach to the milk that it then leaves."""
+    domain, solver = two
+    sol = solver.solve(domain.sample_problem(2_000_002), seed=2_000_002)
+    assert sol.solved, sol.reason
+    assert any(f.startswith("(grasp milk)") and "cereal" in f for f in sol.stats.failures), sol.stats.failures
+    assert sol.actions[0] == "(moveto cereal)"
+    names = [parse_action(a)[0] for a in sol.actions]
+    assert all(not (a == b == "moveto") for a, b in zip(names, names[1:])), sol.actions
+    # the planner's view: an approach is no place to replan from; a put-down object is
+    world = domain.initial_world(domain.sample_problem(2_000_002))
+    assert domain.is_stable(world)
+    for step in sol.steps:
+        world = domain.apply(world, step.action, step.traj)
+        assert domain.is_stable(world) == (parse_action(step.action)[0] == "putdown")
+
+
 def test_video_of_an_executed_plan(tmp_path):
     import imageio.v2 as imageio
 

@@ -153,6 +153,7 @@ class RoboSuitePickPlaceDomain(Domain):
         p, R = self.arm.site(out.robot[:7])
         site = np.eye(4)
         site[:3, :3], site[:3, 3] = R[0], p[0]
+        out.approached = i if name == "moveto" else None
         if name == "grasp":
             out.held = i
             out.grip = np.linalg.inv(site) @ _pose(world.obj_pos[i], world.obj_quat[i])
@@ -172,7 +173,12 @@ class RoboSuitePickPlaceDomain(Domain):
         return out
 
     def is_stable(self, world: World) -> bool:
-        return world.held is None
+        """Nothing held, and the hand not over an object it came to grasp. A grasp that
+        fails refinement (another object in the fingers' way) then replans from before
+        its approach: the expert's rows go to the other object first, not to this one
+        and away again (a wasted approach that π_hi learned to copy where the planner
+        had gone straight on, and that left π_lo a second approach from a rare start)."""
+        return world.held is None and world.approached is None
 
     def failure_fluents(self, action: str, violations: list[Violation]) -> frozenset[str]:
         """Objects the arm or the held object could not clear become (obstructs x o)."""

@@ -36,6 +36,9 @@ class World:
     obj_quat: np.ndarray  # (n, 4) wxyz
     held: int | None = None
     grip: np.ndarray | None = None  # (4, 4) object in the grip-site frame while held
+    # the object a ``moveto`` has brought the open hand over, until it is grasped: a plan
+    # that then fails to grasp it replans from before the approach (``is_stable``)
+    approached: int | None = None
     targets: np.ndarray = field(default=None)  # (n, 3), the compartment marks
 
     def __post_init__(self):
