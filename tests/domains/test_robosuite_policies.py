@@ -125,6 +125,24 @@ def test_robot_motion_inputs_make_an_action_blind_to_the_other_objects():
         make_domain("robosuite-pickplace", {"objects": "can", "motion_inputs": "objects"})
 
 
+def test_task_features_say_which_object_is_at_the_hand_and_which_at_its_target():
+    """``task_features``: π_hi reads, per object, exp(-distance / scale) to the hand and
+    to its target, so a held carton and a placed box are one number each."""
+    domain = make_domain("robosuite-pickplace", {"objects": "cereal,milk", "task_features": True})
+    inputs = domain.policy_inputs()
+    assert inputs.task_features_dim == F.proximity_dim(2) == 4
+    targets = np.array([[0.0, 0.16, 0.88], [0.3, 0.3, 0.9]])
+    # the milk in the closed hand (4 cm below the site), the cereal on its target 0.5 m away
+    obs = torch.from_numpy(F.encode(np.zeros(7), np.zeros(2), np.zeros(3), np.eye(3),
+                                    np.array([[0.0, 0.0, -0.04], targets[1]]), np.array([np.eye(3)] * 2), targets
+                                    + np.array([[0.0, 0.4, 0.0], [0.0, 0.0, 0.0]])))
+    hand_milk, target_milk, hand_cereal, target_cereal = inputs.task_features(obs, torch.ones(2)).tolist()
+    assert hand_milk > 0.6 and hand_cereal < 0.01  # exp(-0.4) and exp(-10)
+    assert target_cereal == pytest.approx(1.0) and target_milk < 1e-3
+    plain = make_domain("robosuite-pickplace", {"objects": "cereal,milk"}).policy_inputs()
+    assert plain.task_features is None and plain.task_features_dim == 0
+
+
 def test_a_grasp_ends_when_the_fingers_rest_on_the_object(can, can_env):
     """The expert's rows: the grasp's label does not linger on a state that no longer
     changes (π_hi could not tell it from the next action's first state), and the

@@ -35,7 +35,7 @@ def parse_objects(spec: str) -> tuple[str, ...]:
 
 @dataclass
 class RoboSuitePickPlaceConfig(DomainConfig):
-    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw", "object_kind", "motion_inputs")
+    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw", "object_kind", "motion_inputs", "task_features")
 
     # the objects in the scene, each to its own compartment of the right bin:
     # can | milk | bread | cereal | cereal,milk | all (any comma-separated subset)
@@ -64,6 +64,9 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     # observation (every object's block); "robot", the arm's and the fingers' own entries
     # only, so an action on one object looks the same whatever else stands in the scene
     motion_inputs: str = "full"
+    # π_hi also reads each object's nearness to the hand and to its target
+    # (features.proximity): one number per object says which one is held or placed
+    task_features: bool = False
 
     @property
     def kind_in_attention(self) -> bool:

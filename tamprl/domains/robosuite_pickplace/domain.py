@@ -382,6 +382,8 @@ class RoboSuitePickPlaceDomain(Domain):
             motion_scales=[obs],
             flat_scales=[obs, goal],
             recompute_attention=True,  # buffers keep the observation; the attention follows the scales
+            task_features=(lambda o, g: F.proximity(o, n)) if self.config.task_features else None,
+            task_features_dim=F.proximity_dim(n) if self.config.task_features else 0,
             motion_entries=tuple(range(F.OBJECTS_START)) if robot_only else None,
             motion_entry_scales=obs[:F.OBJECTS_START] if robot_only else None,
         )

@@ -149,6 +149,26 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     return torch.cat(parts, dim=-1) if len(parts) > 1 else block
 
 
+# π_hi's proximity features (``domain.task_features``): how near the hand each object
+# is, exp(-d / NEAR_HAND_M), and how near its target, exp(-d / NEAR_TARGET_M)
+NEAR_HAND_M, NEAR_TARGET_M = 0.1, 0.05
+
+
+def proximity_dim(n_objects: int) -> int:
+    return 2 * n_objects
+
+
+def proximity(observation: torch.Tensor, n_objects: int) -> torch.Tensor:
+    """(..., 2n): per object, its nearness to the hand and to its target, in (0, 1].
+    Which object a held, an approached or a placed state is about is then one number
+    per object: from the hand-frame offsets, a small π_hi flipped between "moveholding
+    milk" and "moveholding cereal" while the milk sat in the closed hand."""
+    per = observation[..., OBJECTS_START:OBJECTS_START + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
+    hand = torch.exp(-per[..., :3].norm(dim=-1) / NEAR_HAND_M)
+    target = torch.exp(-per[..., 9:12].norm(dim=-1) / NEAR_TARGET_M)
+    return torch.stack([hand, target], dim=-1).flatten(-2)
+
+
 # Seeded scenes whose observations give each entry's initial range (the all-noisy condition).
 RANGE_SCENES = 50
 
