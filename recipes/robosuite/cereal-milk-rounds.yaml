@@ -4,6 +4,12 @@
 extends: can-nofeedback.yaml
 domain:
   objects: cereal,milk
+  # π_lo reads the arm, the fingers and the attention (the action's object's block and
+  # its kind, domain.object_kind): an action on one object looks the same whatever else
+  # stands in the scene. With the whole observation the first pick failed for 15 rounds.
+  motion_inputs: robot
 train:
   rounds: 240
   time_budget_min: 120
+eval:
+  every: 3  # a failing policy's validation costs as much as a round's expert episodes
