@@ -16,7 +16,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from tqdm import tqdm
 
-_WORKER: dict = {}  # in a worker: the evaluation it holds (version, policy, domain, env)
+_WORKER: dict = {}  # in a worker: the evaluation it holds (its payload, the policy, the domain and its env)
 
 
 class EvalWorkerError(RuntimeError):

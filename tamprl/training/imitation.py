@@ -230,7 +230,7 @@ class ImitationTrainer:
         row = {**stats, **losses, "polish_steps": steps, "polish_s": round(spent, 1)}
         if "train_steps" in stats:  # the node runtimes count gradient steps; the polish adds its own
             row["train_steps"] = stats["train_steps"] + steps
-        return self.end_round(row, logger=logger, elapsed=elapsed + spent)
+        return self.end_round(row, logger=logger, elapsed=elapsed + spent, validate=True)
 
     def fit_decaying(self, lr_end: float, seconds: float | None = None, steps: int | None = None) -> tuple[int, dict]:
         """Train for ``seconds`` (or ``steps``) with the learning rates decaying linearly
@@ -314,13 +314,15 @@ class ImitationTrainer:
             last = self.history[-1] if self.history else {}
             self.polish({k: v for k, v in last.items() if k not in ROUND_OWN}, time.perf_counter() - start, logger)
 
-    def end_round(self, stats: dict, start: float | None = None, logger=None, elapsed: float | None = None) -> dict:
+    def end_round(self, stats: dict, start: float | None = None, logger=None, elapsed: float | None = None,
+                  validate: bool = False) -> dict:
         """Evaluate, log, checkpoint and plot: the end of a round in every runtime.
         ``elapsed`` (run seconds so far) replaces ``start`` where the clock is another
-        process's (the Ray training actor)."""
+        process's (the Ray training actor). Validation runs at rounds 1, 1 + k, ... of
+        ``eval.every``, at the last and where ``validate`` (the polish's end) says."""
         r = self.recipe
         last = next((h for h in reversed(self.history) if "success_rate" in h), None)
-        if last is None or self.round % r.eval.every == 0 or self.round + 1 >= r.train.rounds:  # rounds 1, 1 + k, ...
+        if validate or last is None or self.round % r.eval.every == 0 or self.round + 1 >= r.train.rounds:
             if r.eval.workers > 1 and self._eval_pool is None:
                 self._eval_pool = EvalPool(r.eval.workers)
             ev = evaluate(self.eval_policy, self.domain, r.eval.episodes, r.eval.seed, run_log=self.run_log,
