@@ -111,16 +111,20 @@ def _instrument(domain) -> None:
     domain.execute_plan = timed_execute
 
 
+_DOMAIN_EXTRA: dict = {}  # --domain KEY=VALUE settings, the same in every worker
+
+
 def make_robosuite_domain(objects: str):
     from tamprl.domains import make_domain
 
-    return make_domain("robosuite-pickplace", {"objects": objects})
+    return make_domain("robosuite-pickplace", {**_DOMAIN_EXTRA, "objects": objects})
 
 
-def _init(planner: str, qp_solver: str | None) -> None:
+def _init(planner: str, qp_solver: str | None, domain_extra: dict | None = None) -> None:
     global _PLANNER
     warnings.filterwarnings("ignore")
     _PLANNER = (planner, qp_solver)
+    _DOMAIN_EXTRA.update(domain_extra or {})
     _install_qp_timer()
 
 
@@ -281,6 +285,8 @@ def main() -> None:
     ap.add_argument("--qp-solver", default=None)
     ap.add_argument("--workers", type=int, default=1,
                     help="processes, one core each (1: run in this process; more: a spawn pool, one domain per worker)")
+    ap.add_argument("--domain", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="more domain settings, as in a recipe's domain: section (e.g. neighbour_yaw=false)")
     ap.add_argument("--json", nargs="?", const="-", default=None, metavar="PATH",
                     help="write the per-set summaries and all per-problem rows as JSON to PATH "
                          "(no PATH: print them on the last line)")
@@ -294,6 +300,15 @@ def main() -> None:
         except ValueError as exc:
             print(f"error: --objects: {exc}", file=sys.stderr)
             sys.exit(2)
+    import yaml
+
+    extra = {}
+    for kv in args.domain:
+        key, sep, value = kv.partition("=")
+        if not sep or not key:
+            print(f"error: --domain {kv!r}: expected KEY=VALUE", file=sys.stderr)
+            sys.exit(2)
+        extra[key] = yaml.safe_load(value)
     if args.problems < 1 or args.workers < 1:
         print("error: --problems and --workers must be >= 1", file=sys.stderr)
         sys.exit(2)
@@ -302,10 +317,10 @@ def main() -> None:
     summaries = []
     pool = None
     if args.workers == 1:
-        _init(args.planner, args.qp_solver)
+        _init(args.planner, args.qp_solver, extra)
         imap = map
     else:
-        pool = get_context("spawn").Pool(args.workers, initializer=_init, initargs=(args.planner, args.qp_solver))
+        pool = get_context("spawn").Pool(args.workers, initializer=_init, initargs=(args.planner, args.qp_solver, extra))
         imap = pool.imap_unordered
     wall0 = time.perf_counter()
     try:
@@ -321,7 +336,7 @@ def main() -> None:
             pool.join()
     wall = time.perf_counter() - wall0
 
-    print(f"# TAMP RoboSuite pick-place (Sawyer), planner={args.planner}, seeds {args.seed}..{args.seed + args.problems - 1}, "
+    print(f"# TAMP RoboSuite pick-place (Sawyer){''.join(f', {kv}' for kv in args.domain)}, planner={args.planner}, seeds {args.seed}..{args.seed + args.problems - 1}, "
           f"{args.workers} process(es) of one core, at {_commit()}, {wall:.0f} s wall")
     hdr = (f"{'objects':>12}{'n':>5}{'solved%':>9}{'exec%':>7}{'12cm%':>7}{'solve s':>9}{'p90':>7}"
            f"{'+exec s':>9}{'p90':>7}{'its/act':>9}{'SCO s/act':>11}{'p90':>7}{'QPs/act':>9}{'replans':>9}{'max':>5}"

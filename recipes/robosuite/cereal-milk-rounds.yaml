@@ -8,6 +8,10 @@ domain:
   # its kind, domain.object_kind): an action on one object looks the same whatever else
   # stands in the scene. With the whole observation the first pick failed for 15 rounds.
   motion_inputs: robot
+  # ...and so the expert's grasp yaw is the one nearest the hand's, whatever stands beside
+  # (a neighbour in the way makes refinement retry or replan): 24 of 24 problems still
+  # execute (tools/bench_tamp_robosuite.py --domain neighbour_yaw=false)
+  neighbour_yaw: false
 train:
   rounds: 240
   time_budget_min: 120

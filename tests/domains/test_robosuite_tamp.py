@@ -172,3 +172,27 @@ def test_a_grasp_from_a_turned_approach_turns_to_the_grasp_yaw(two, obj):
     want = nearest_grasp_yaw(world, i, yaw)
     assert abs(np.sin(yaw - want)) < 0.01 and abs(np.sin(yaw - yaw0)) < 0.05  # back on the face it approached
     assert np.abs(p[0] - (world.obj_pos[i] + np.array([0.0, 0.0, scene.GRASP_HEIGHT[obj]]))).max() < 2.5e-3
+
+
+def test_the_neighbour_rule_turns_the_grasp_across_the_neighbour_and_off_keeps_the_hands_yaw(two):
+    """The cereal box 8 cm from the milk carton along the carton's x axis: the rule closes
+    the fingers across the line to it; with ``neighbour_yaw`` off the first yaw is the
+    allowed one nearest the hand's, whatever stands beside (what π_lo sees with
+    motion_inputs=robot)."""
+    from tamprl.domains.robosuite_pickplace.motion import grasp_yaws
+    from tamprl.domains.robosuite_pickplace.kinematics import quat_to_mat
+    from tamprl.domains.robosuite_pickplace.world import yaw_of
+
+    domain, _ = two
+    world = domain.initial_world(domain.sample_problem(0))
+    m, c = world.index("milk"), world.index("cereal")
+    base = yaw_of(quat_to_mat(world.obj_quat[m]))
+    world.obj_pos[c, :2] = world.obj_pos[m, :2] + 0.08 * np.array([np.cos(base), np.sin(base)])
+    hand = base + 0.2
+    with_rule = grasp_yaws(world, m, hand)
+    without = grasp_yaws(world, m, hand, neighbour=False)
+    assert abs(np.cos(with_rule[0] - base)) < 1e-6  # the fingers close across the base-to-neighbour line
+    assert abs(np.sin(without[0] - base)) < 1e-6 and abs(without[0] - hand) <= np.pi / 2
+    assert sorted(np.round(np.mod(with_rule, np.pi), 6)) == sorted(np.round(np.mod(without, np.pi), 6))
+    world.obj_pos[c, :2] = world.obj_pos[m, :2] + 0.3 * np.array([np.cos(base), np.sin(base)])
+    assert np.allclose(grasp_yaws(world, m, hand), without)  # no neighbour within NEIGHBOUR_XY: the same

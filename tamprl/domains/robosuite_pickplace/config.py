@@ -67,6 +67,12 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     # π_hi also reads each object's nearness to the hand and to its target
     # (features.proximity): one number per object says which one is held or placed
     task_features: bool = False
+    # the expert's first grasp yaw closes the fingers across the line to a neighbour
+    # within motion.NEIGHBOUR_XY; off, it is the allowed yaw nearest the hand's whatever
+    # stands beside (a grasp that refinement then fails is retried at another yaw, or
+    # replanned with the other object first): what π_lo reads with motion_inputs=robot
+    # cannot see the neighbour, so the rule is noise to it
+    neighbour_yaw: bool = True
 
     @property
     def kind_in_attention(self) -> bool:

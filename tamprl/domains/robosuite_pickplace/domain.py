@@ -104,7 +104,7 @@ class RoboSuitePickPlaceDomain(Domain):
     @property
     def motion(self) -> MotionProblems:
         if self._motion is None:
-            self._motion = MotionProblems(self.arm, self.config.clearance)
+            self._motion = MotionProblems(self.arm, self.config.clearance, self.config.neighbour_yaw)
         return self._motion
 
     # -- task planning --

@@ -141,15 +141,17 @@ class Grasp:
     approach: np.ndarray  # the site above it
 
 
-def grasp_yaws(world: World, i: int, current_yaw: float, rng: np.random.Generator | None = None) -> list[float]:
+def grasp_yaws(world: World, i: int, current_yaw: float, rng: np.random.Generator | None = None,
+               neighbour: bool = True) -> list[float]:
     """The grasp yaws for object i, best first, each within pi/2 of the hand's (the hand
     is symmetric). With another object within NEIGHBOUR_XY the fingers had best close
     across the line to it (they straddle i and would meet the neighbour), else the
-    yaw nearest the hand's; ``rng`` (a retry) adds a random yaw where any will do (the can)."""
+    yaw nearest the hand's (always, with ``neighbour`` off); ``rng`` (a retry) adds a
+    random yaw where any will do (the can)."""
     name = world.names[i]
     base = yaw_of(quat_to_mat(world.obj_quat[i]))
     allowed = scene.GRASP_YAWS[name]
-    others = [j for j in range(world.n_objects) if j != i and j != world.held]
+    others = [j for j in range(world.n_objects) if j != i and j != world.held] if neighbour else []
     d = [np.linalg.norm(world.obj_pos[j, :2] - world.obj_pos[i, :2]) for j in others]
     near = None if not others or min(d) > NEIGHBOUR_XY else world.obj_pos[others[int(np.argmin(d))], :2]
     across = None if near is None else float(np.arctan2(*(near - world.obj_pos[i, :2])[::-1]) + np.pi / 2)
@@ -186,9 +188,10 @@ def grasp_for(world: World, i: int, yaw: float) -> Grasp:
 class MotionProblems:
     """Builds each action's :class:`TrajectoryProblem` from a world."""
 
-    def __init__(self, arm: ArmModel, clearance: float):
+    def __init__(self, arm: ArmModel, clearance: float, neighbour_yaw: bool = True):
         self.arm = arm
         self.clearance = clearance
+        self.neighbour_yaw = neighbour_yaw
 
     # -- the scene's boxes --
     def _object_boxes(self, world: World, skip: tuple[int, ...] = ()) -> Boxes:
@@ -264,7 +267,7 @@ class MotionProblems:
         blocks: list[ConstraintBlock] = []
         grip = np.full(T, OPEN if world.held is None else CLOSE)
         if name in ("moveto", "grasp"):
-            yaws = grasp_yaws(world, i, hand_yaw, rng if jitter else None)
+            yaws = grasp_yaws(world, i, hand_yaw, rng if jitter else None, self.neighbour_yaw)
             yaw = yaws[int(rng.integers(len(yaws)))] if jitter else yaws[0]
             gr = grasp_for(world, i, yaw)
             if name == "moveto":
