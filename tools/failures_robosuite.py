@@ -90,6 +90,10 @@ def main() -> None:
         print(f"{'  placed at the end: ' + key:<46}{k:>9}")
     for flag in FLAGS:
         print(f"{'(flag) ' + flag:<46}{flags.get(flag, 0):>9}")
+    knocks = Counter(f"{k['object']} during {k['during']}{'' if k['on_table'] else ' (off the table)'}"
+                     for f in failed for k in f["knocked"])
+    for key, k in knocks.most_common():
+        print(f"{'  tipped: ' + key:<46}{k:>9}")
     print(f"{'last action':<30}{'episodes':>9}{'median steps':>14}{'hand xy cm':>12}{'hand z cm':>11}{'gap mm':>8}")
     for action, k in last.most_common():
         rows = [f for f in failed if f["last_action"] == action]

@@ -88,3 +88,6 @@ def test_an_object_turned_off_its_vertical_is_knocked_over_and_one_turned_about_
                              np.concatenate([np.repeat(obs[None], 10, axis=0), turned(turn)[None]]))
         f = classify(trace, problem, domain.objects, domain.arm)
         assert ("knocked an object over" in f["flags"]) is knocked
+        # it tipped in the last step, on the table, while π_hi said "moveto milk"
+        assert f["knocked"] == ([{"object": "milk", "step": 9, "during": "(moveto milk)", "on_table": True}]
+                                if knocked else [])

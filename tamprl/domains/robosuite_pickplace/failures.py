@@ -88,6 +88,15 @@ def classify(trace: EpisodeTrace, problem, objects: tuple[str, ...], arm) -> dic
         flags.append("dropped an object")
     if (st["tilt"][-1] > TOPPLED_TILT).any():
         flags.append("knocked an object over")
+    # for each object lying at the end: the action during which it first tipped, and
+    # whether it stood on the table then (a knock) or had just been let go over its bin
+    knocked = []
+    for i in np.flatnonzero(st["tilt"][-1] > TOPPLED_TILT):
+        t = int(np.argmax(st["tilt"][:, i] > TOPPLED_TILT))  # obs index: after action t - 1
+        k = max(t - 1, 0)
+        knocked.append({"object": objects[i], "step": k,
+                        "during": f"({SCHEMA_NAMES[task[min(k, end - 1)]]} {objects[obj[min(k, end - 1)]]})",
+                        "on_table": bool(not st["placed"][t, i] and not st["held"][max(t - 1, 0), i])})
     if any(st["placed"][:, i].any() and not st["placed"][-1, i] for i in goal):
         flags.append("took a placed object away")
     if any(SCHEMA_NAMES[s1] == SCHEMA_NAMES[s2] == "moveto" and o1 != o2
@@ -107,6 +116,7 @@ def classify(trace: EpisodeTrace, problem, objects: tuple[str, ...], arm) -> dic
         "goal_objects": len(goal),
         "first_placed_step": int(np.argmax(st["placed"][:, goal].any(axis=1))) if st["placed"][:, goal].any() else None,
         "flags": flags,
+        "knocked": knocked,
         # for a moveto or grasp: the hand's offset from the approach or grasp point at the end (m)
         "hand_offset_xy": float(np.linalg.norm(off[:2])),
         "hand_offset_z": float(off[2]),
