@@ -125,6 +125,29 @@ def test_robot_motion_inputs_make_an_action_blind_to_the_other_objects():
         make_domain("robosuite-pickplace", {"objects": "can", "motion_inputs": "objects"})
 
 
+def test_the_neighbour_input_is_the_nearest_other_objects_offset_from_the_actions_object():
+    """``neighbour_input``: π_lo's attention ends with where the nearest other object
+    stands from the action's object (hand frame, scaled like the offsets), so a control
+    network blind to the rest of the scene still sees what it must keep off."""
+    domain = make_domain("robosuite-pickplace", {"objects": "all", "neighbour_input": True,
+                                                 "object_kind": False})
+    inputs = domain.policy_inputs()
+    assert inputs.attention_dim == F.ATTENTION_DIM + F.NEIGHBOUR_DIM
+    n = len(domain.objects)
+    pos = np.array([[0.1, 0.0, 0.8], [0.1, 0.12, 0.8], [0.3, 0.3, 0.8], [0.1, -0.05, 0.85]])
+    obs = torch.from_numpy(F.encode(np.zeros(7), np.zeros(2), np.zeros(3), np.eye(3), pos,
+                                    np.array([np.eye(3)] * n), np.zeros((n, 3))))
+    for i, nearest in ((0, 3), (1, 0), (2, 1), (3, 0)):
+        att = inputs.attention(obs, torch.tensor(0), torch.tensor([i]), torch.ones(n))
+        assert torch.allclose(att[:F.ATTENTION_DIM], obs[F.object_block(n, i)] * torch.tensor(F.OBJECT_SCALES))
+        want = torch.tensor(pos[nearest] - pos[i], dtype=att.dtype) * F.TRANSLATION_SCALE
+        assert torch.allclose(att[F.ATTENTION_DIM:], want, atol=1e-5), (i, att[F.ATTENTION_DIM:], want)
+    batch = inputs.attention(obs.expand(4, -1), torch.zeros(4), torch.arange(4)[:, None], torch.ones(4, n))
+    assert batch.shape == (4, inputs.attention_dim)
+    with pytest.raises(Exception, match="domain.neighbour_input needs two or more objects"):
+        make_domain("robosuite-pickplace", {"objects": "can", "neighbour_input": True})
+
+
 def test_task_features_say_which_object_is_at_the_hand_and_which_at_its_target():
     """``task_features``: π_hi reads, per object, exp(-distance / scale) to the hand and
     to its target, so a held carton and a placed box are one number each."""

@@ -35,7 +35,8 @@ def parse_objects(spec: str) -> tuple[str, ...]:
 
 @dataclass
 class RoboSuitePickPlaceConfig(DomainConfig):
-    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw", "object_kind", "motion_inputs", "task_features")
+    weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw", "object_kind", "motion_inputs", "task_features",
+                                               "neighbour_input")
 
     # the objects in the scene, each to its own compartment of the right bin:
     # can | milk | bread | cereal | cereal,milk | all (any comma-separated subset)
@@ -64,6 +65,10 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     # observation (every object's block); "robot", the arm's and the fingers' own entries
     # only, so an action on one object looks the same whatever else stands in the scene
     motion_inputs: str = "full"
+    # π_lo's attention also gives the nearest other object's offset from the action's
+    # object (features.attention): with motion_inputs=robot, the one thing of the rest of
+    # the scene a control network needs to keep the fingers and the carried object off it
+    neighbour_input: bool = False
     # π_hi also reads each object's nearness to the hand and to its target
     # (features.proximity): one number per object says which one is held or placed
     task_features: bool = False
@@ -97,6 +102,8 @@ class RoboSuitePickPlaceConfig(DomainConfig):
         for key in ("goal_sizes", "eval_goal_sizes"):
             if any(not 1 <= k <= len(names) for k in getattr(self, key)):
                 bad(key, f"must lie in 1..{len(names)} (the number of objects)")
+        if self.neighbour_input and len(names) < 2:
+            bad("neighbour_input", "needs two or more objects (a one-object scene has no neighbour)")
         if self.motion_inputs not in MOTION_INPUTS:
             bad("motion_inputs", f"must be one of {', '.join(MOTION_INPUTS)}")
         if not 0.0 <= self.clearance <= 0.05:

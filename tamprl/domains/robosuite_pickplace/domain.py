@@ -371,13 +371,14 @@ class RoboSuitePickPlaceDomain(Domain):
         orders = F.grasp_orders(self.objects) if self.config.symmetric_yaw else None
         kinds = F.object_kinds(self.objects) if self.config.kind_in_attention else None
         robot_only = self.config.motion_inputs == "robot"
+        neighbour = self.config.neighbour_input
         return PolicyInputs(
             task_keys=(keys.OBSERVATION, keys.GOAL),
             motion_keys=() if robot_only else (keys.OBSERVATION,),
             flat_keys=(keys.OBSERVATION, keys.GOAL),
-            attention=lambda o, t, p, g: F.attention(o, t, p, n, orders, kinds),
+            attention=lambda o, t, p, g: F.attention(o, t, p, n, orders, kinds, neighbour),
             attention_dim=(F.ATTENTION_DIM + (F.SYMMETRIC_YAW_DIM if orders is not None else 0)
-                           + (F.KIND_DIM if kinds is not None else 0)),
+                           + (F.KIND_DIM if kinds is not None else 0) + (F.NEIGHBOUR_DIM if neighbour else 0)),
             task_scales=[obs, goal],
             motion_scales=[obs],
             flat_scales=[obs, goal],

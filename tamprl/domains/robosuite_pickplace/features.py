@@ -121,10 +121,12 @@ def object_kinds(objects: tuple[str, ...]) -> torch.Tensor:
 
 
 KIND_DIM = 4
+NEIGHBOUR_DIM = 3  # the nearest other object's offset from the action's object, in the hand's frame
 
 
 def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int,
-              orders: torch.Tensor | None = None, kinds: torch.Tensor | None = None) -> torch.Tensor:
+              orders: torch.Tensor | None = None, kinds: torch.Tensor | None = None,
+              neighbour: bool = False) -> torch.Tensor:
     """(..., 12): the action's object's block of the observation (where it is from the
     hand, how it is turned, how far from its target), scaled like the observation: what
     π_lo's control networks need. With ``orders`` (``grasp_orders``), (..., 14): also the
@@ -134,7 +136,10 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     none (a milk approach ended 29° off and the fingers jammed on the carton's corners).
     With ``kinds`` (``object_kinds``), the object's kind follows (4 more): one control
     network per schema serves every object, and without it a cereal+milk network had to
-    guess from the target displacement which object's grasp to reach for."""
+    guess from the target displacement which object's grasp to reach for. With
+    ``neighbour``, the nearest other object's offset from the action's object follows (3
+    more): control networks blind to the other objects (``motion_inputs: robot``) swept
+    the carried milk through a cereal box 10 cm away, or closed the fingers on it."""
     per = observation[..., OBJECTS_START:OBJECTS_START + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
     i = params[..., 0].clamp(0, n_objects - 1).long()
     block = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
@@ -146,6 +151,13 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
         parts.append(torch.stack([torch.cos(k * theta), torch.sin(k * theta)], dim=-1))
     if kinds is not None:
         parts.append(kinds.to(block.dtype)[i])
+    if neighbour:
+        own = block[..., None, :3] / TRANSLATION_SCALE  # (..., 1, 3), like per's unscaled entries
+        rel = per[..., :3] - own  # every object's offset from the action's object
+        d = rel.norm(dim=-1).masked_fill(torch.nn.functional.one_hot(i, n_objects).bool(), float("inf"))
+        j = d.argmin(dim=-1)
+        near = torch.gather(rel, -2, j[..., None, None].expand(*j.shape, 1, 3)).squeeze(-2)
+        parts.append(near * TRANSLATION_SCALE)
     return torch.cat(parts, dim=-1) if len(parts) > 1 else block
 
 
