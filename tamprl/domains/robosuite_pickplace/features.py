@@ -142,8 +142,8 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     the carried milk through a cereal box 10 cm away, or closed the fingers on it."""
     per = observation[..., OBJECTS_START:OBJECTS_START + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
     i = params[..., 0].clamp(0, n_objects - 1).long()
-    block = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
-    block = block * _OBJECT_SCALES.to(block.dtype)
+    raw = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
+    block = raw * _OBJECT_SCALES.to(raw.dtype)
     parts = [block]
     if orders is not None:
         k = orders.to(block.dtype)[i]
@@ -152,8 +152,7 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     if kinds is not None:
         parts.append(kinds.to(block.dtype)[i])
     if neighbour:
-        own = block[..., None, :3] / TRANSLATION_SCALE  # (..., 1, 3), like per's unscaled entries
-        rel = per[..., :3] - own  # every object's offset from the action's object
+        rel = per[..., :3] - raw[..., None, :3]  # every object's offset from the action's object
         d = rel.norm(dim=-1).masked_fill(torch.nn.functional.one_hot(i, n_objects).bool(), float("inf"))
         j = d.argmin(dim=-1)
         near = torch.gather(rel, -2, j[..., None, None].expand(*j.shape, 1, 3)).squeeze(-2)
