@@ -1,7 +1,8 @@
 """Why a RoboSuite checkpoint's held-out episodes fail: each failed episode's category
 (π_hi flipping, stuck in one schema, slow), how many goal objects it had placed, and
 flags (an object dropped, knocked over or taken from its target again; π_hi changing the
-object it approaches), as a table.
+object it approaches), and the action during which each object lying at the end
+tipped, as a table.
 
     python tools/failures_robosuite.py runs/rs-cm-v2/checkpoint.pt [--episodes 100] \
         [--seed 2000000] [--workers 2] [--show 8] [--json]
