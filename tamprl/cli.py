@@ -51,7 +51,7 @@ def _quiet_libraries() -> None:
             handler.setStream(sys.stderr)
 
 
-def _domain_options(args, overrides: list[str]) -> dict:
+def domain_options(args, overrides: list[str]) -> dict:
     """The domain section's values from the flags and ``key=value`` arguments (values read as YAML)."""
     import yaml
 
@@ -103,7 +103,7 @@ def _plan_main(argv: list[str]) -> int:
             raise ValueError(
                 f"--qp-solver {args.qp_solver!r} is not installed; available: {', '.join(qpsolvers.available_solvers)}"
             )
-        domain = domain_from_settings(args.domain, _domain_options(args, args.settings), plan=True)
+        domain = domain_from_settings(args.domain, domain_options(args, args.settings), plan=True)
         solver = make_solver(domain, args.planner, args.qp_solver)
     except (ValueError, RecipeError, UnknownPlannerError) as exc:
         print(f"tamprl plan: {exc}", file=sys.stderr)
@@ -273,7 +273,7 @@ def _eval_main(argv: list[str]) -> int:
             settings.append(f"eval_goal_sizes=[{args.goal_sizes}]")
         if args.targets is not None:
             settings.append(f"targets={args.targets}")
-        domain = domain_for_test(recipe, _domain_options(args, settings))
+        domain = domain_for_test(recipe, domain_options(args, settings))
     except (ValueError, FileNotFoundError, RecipeError) as exc:
         print(f"tamprl eval: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

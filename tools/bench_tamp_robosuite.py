@@ -300,15 +300,13 @@ def main() -> None:
         except ValueError as exc:
             print(f"error: --objects: {exc}", file=sys.stderr)
             sys.exit(2)
-    import yaml
+    from tamprl.cli import domain_options  # tamprl plan's KEY=VALUE reading (values as YAML)
 
-    extra = {}
-    for kv in args.domain:
-        key, sep, value = kv.partition("=")
-        if not sep or not key:
-            print(f"error: --domain {kv!r}: expected KEY=VALUE", file=sys.stderr)
-            sys.exit(2)
-        extra[key] = yaml.safe_load(value)
+    try:
+        extra = domain_options(argparse.Namespace(), args.domain)
+    except ValueError as exc:
+        print(f"error: --domain {exc}", file=sys.stderr)
+        sys.exit(2)
     if args.problems < 1 or args.workers < 1:
         print("error: --problems and --workers must be >= 1", file=sys.stderr)
         sys.exit(2)

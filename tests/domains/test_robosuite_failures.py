@@ -1,6 +1,7 @@
 """The RoboSuite failure categories (``robosuite_pickplace.failures``) on traces built
 from a real scene's observation: an arm that never leaves home while π_hi says
-``moveto``, π_hi flipping between two actions, and an object at its target."""
+``moveto``, π_hi flipping between two actions, an object at its target, and one lying
+on its side (with the action it tipped in)."""
 
 from __future__ import annotations
 

@@ -93,10 +93,10 @@ def classify(trace: EpisodeTrace, problem, objects: tuple[str, ...], arm) -> dic
     knocked = []
     for i in np.flatnonzero(st["tilt"][-1] > TOPPLED_TILT):
         t = int(np.argmax(st["tilt"][:, i] > TOPPLED_TILT))  # obs index: after action t - 1
-        k = max(t - 1, 0)
+        k = max(t - 1, 0)  # at most end - 1: obs has one more row than task
         knocked.append({"object": objects[i], "step": k,
-                        "during": f"({SCHEMA_NAMES[task[min(k, end - 1)]]} {objects[obj[min(k, end - 1)]]})",
-                        "on_table": bool(not st["placed"][t, i] and not st["held"][max(t - 1, 0), i])})
+                        "during": f"({SCHEMA_NAMES[task[k]]} {objects[obj[k]]})",
+                        "on_table": bool(not st["placed"][t, i] and not st["held"][k, i])})
     if any(st["placed"][:, i].any() and not st["placed"][-1, i] for i in goal):
         flags.append("took a placed object away")
     if any(SCHEMA_NAMES[s1] == SCHEMA_NAMES[s2] == "moveto" and o1 != o2
