@@ -36,6 +36,13 @@ class EnvConfig:
 class CollectConfig:
     episodes_per_round: int = 8  # expert episodes collected before each training round
     action_noise: float = 0.0  # std of the perturbation of executed expert velocities (DART)
+    # the noise's correlation time in control steps (an AR(1) process; 1: independent
+    # each step). A tracked arm cancels independent noise within steps; drifts of
+    # several steps leave it off its path, and the rows show the way back.
+    action_noise_steps: float = 1.0
+    # the schemas during which the noise applies (empty: all); e.g. [moveto]: drift on the
+    # approach ends it off the grasp pose, and the grasp rows show the way back
+    action_noise_schemas: list[str] = field(default_factory=list)
     workers: int = 1  # collector processes (TorchRL MultiSyncCollector when > 1), one env + expert each
     # Expert labels on the learner's own states (DAgger with a takeover, tamp/handoff.py):
     # in this share of the episodes, once a round's policy exists, the learner drives a
@@ -419,7 +426,9 @@ def _ignored_by_runtime(recipe: Recipe) -> list[str]:
     kind, algo = recipe.runtime.kind, recipe.train.algorithm
     unread = []
     if algo == "ppo":
-        unread += ["collect.episodes_per_round", "collect.action_noise", "collect.policy_lead", "train.steps_per_round", "train.mix",
+        unread += ["collect.episodes_per_round", "collect.action_noise", "collect.action_noise_steps",
+                   "collect.action_noise_schemas", "collect.policy_lead",
+                   "train.steps_per_round", "train.mix",
                    "train.polish_min", "train.ema_decay"]
     elif kind != "rounds":
         unread += ["collect.workers", "collect.episodes_per_round", "collect.policy_lead", "train.steps_per_round"]
@@ -486,6 +495,15 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
     if not 0.0 <= recipe.collect.policy_lead <= 1.0:
         bad("collect.policy_lead", f"collect.policy_lead must be in [0, 1] (a share of the episodes), got "
                                    f"{recipe.collect.policy_lead}")
+    if not recipe.collect.action_noise_steps >= 1:
+        bad("collect.action_noise_steps", f"collect.action_noise_steps must be at least 1 (control steps), got "
+                                          f"{recipe.collect.action_noise_steps}")
+    if recipe.collect.action_noise_schemas:  # names the domain's schemas: build it only then
+        names = recipe.make_domain().vocabulary.schemas
+        unknown = [n for n in recipe.collect.action_noise_schemas if n not in names]
+        if unknown:
+            bad("collect.action_noise_schemas", f"collect.action_noise_schemas: unknown schema {unknown[0]!r}; "
+                                                f"{recipe.domain_name}'s schemas are {list(names)}")
     if recipe.collect.policy_lead_steps < 1:
         bad("collect.policy_lead_steps", f"collect.policy_lead_steps must be at least 1, got "
                                          f"{recipe.collect.policy_lead_steps}")

@@ -46,3 +46,12 @@ def solver_2d():
     from tamprl.tamp.run import make_solver
 
     return make_solver(domain_2d())
+
+
+def pytest_collection_modifyitems(config, items):
+    # Under pytest-xdist (the README's test command runs two workers with --dist
+    # loadgroup), every Ray test runs on one worker, one after another: the kill test
+    # finds its actors by process title and would find another Ray test's.
+    for item in items:
+        if item.get_closest_marker("ray"):
+            item.add_marker(pytest.mark.xdist_group("ray"))

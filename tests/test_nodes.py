@@ -204,47 +204,64 @@ def _age_s(pid: str) -> float:
     return float(out) if out else float("inf")
 
 
+def _cmdline(pid: str) -> str:
+    out = subprocess.run(["ps", "-o", "args=", "-p", pid], capture_output=True, text=True).stdout.strip()
+    return out
+
+
+def _run_actors(title: str, since: float) -> list[str]:
+    """This run's Ray actor processes titled ``title`` (Ray titles a process after the
+    method it runs): those started after ``since`` (another Ray may be winding down)."""
+    out = subprocess.run(["pgrep", "-f", f"ray::{title}"], capture_output=True, text=True).stdout.split()
+    return [pid for pid in out if _age_s(pid) < time.time() - since]
+
+
+# The kills, in order: (process title, seconds it must have lived, excluding titles).
+# A motion actor as it refines; the training actor as it trains; the training actor in a
+# round's end (the evaluation and checkpoint), which the driver does not wait for.
+KILLS = (("MotionActor", 3.0, ()), ("TrainingActor", 3.0, ("end_round",)), ("TrainingActor.end_round", 0.5, ()))
+
+
 @pytest.mark.slow
 @pytest.mark.ray
-@pytest.mark.parametrize("actor", ["MotionActor", "TrainingActor", "TrainingActor.end_round"])
-def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
-    """SIGKILL a motion actor, or the training actor that holds the buffers (while it
-    trains, or in a round's end, which the driver does not wait for): the run completes
-    and the saved buffers hold every transition the motion nodes reported."""
+def test_ray_runtime_survives_killed_nodes(tmp_path):
+    """SIGKILL a motion actor, then the training actor that holds the buffers while it
+    trains, then again in a round's end, all in one run: the run completes, the round the
+    last kill cut short is evaluated and checkpointed once, and the saved buffers hold
+    every transition the motion nodes reported. Then the run resumes for one more round."""
     pytest.importorskip("ray")
     run = tmp_path / "run"
-    in_round = actor.endswith(".end_round")  # Ray titles the process after the method it runs
-    minutes = _loaded(0.3)  # a round; the budget leaves room for 3 and a resumed 4th
+    minutes = _loaded(0.25)  # a round; the budget leaves room for 4 and a resumed 5th
     args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/pickplace2d/smoke-ray.yaml", "--out", str(run), "--quiet",
-            "train.rounds=3", f"runtime.round_min={minutes}", f"eval.episodes={30 if in_round else 2}",
+            "train.rounds=4", f"runtime.round_min={minutes}", "eval.episodes=30",  # a round's end long enough to hit
             "runtime.motion_nodes=2", "train.time_budget_min=30"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=TRAIN_ENV)
-    killed = False
     t_start = time.time()
-    deadline = time.time() + 120 + 3 * 60 * minutes
-    seen = None
-    while time.time() < deadline and proc.poll() is None and not killed:
-        time.sleep(0.2 if in_round else 1.0)
-        # only this run's actors: started after the test did (another Ray may be winding down)
-        age_limit = time.time() - t_start
-        ps = [pid for pid in subprocess.run(["pgrep", "-f", f"ray::{actor}"], capture_output=True,
-                                            text=True).stdout.split() if _age_s(pid) < age_limit]
+    deadline = time.time() + 150 + 4 * 60 * minutes
+    done, seen = [], None
+    while time.time() < deadline and proc.poll() is None and len(done) < len(KILLS):
+        title, lived, exclude = KILLS[len(done)]
+        time.sleep(0.2 if lived < 1 else 0.5)
+        ps = [pid for pid in _run_actors(title, t_start)
+              if not any(x in _cmdline(pid) for x in exclude)]
         if not ps:
             continue
         seen = seen or time.time()
-        if time.time() - seen < (0.5 if in_round else 3.0):  # let the actors work a little first
+        if time.time() - seen < lived:  # let the actor work a little first
             continue
         try:
             os.kill(int(ps[0]), signal.SIGKILL)
-            killed = True
+            done.append(title)
+            seen = None
         except ProcessLookupError:
             pass
-    out, err = proc.communicate(timeout=300 + 4 * 60 * minutes)
-    assert killed, f"no {actor} process found"
+    out, err = proc.communicate(timeout=300 + 5 * 60 * minutes)
+    assert [k[0] for k in KILLS] == done, f"killed only {done}"
     assert proc.returncode == 0, err[-2000:]
     hist = json.loads((run / "history.json").read_text())
-    assert len(hist) == 3 and hist[-1]["refined_plans"] > 0 and hist[-1]["motion_nodes"] == 2
-    assert hist[-1]["restarts"] >= 1
+    assert [r["round"] for r in hist] == [1, 2, 3, 4]  # the round a kill cut short was evaluated once
+    assert hist[-1]["refined_plans"] > 0 and hist[-1]["motion_nodes"] == 2
+    assert hist[-1]["restarts"] >= 2  # the motion actor's, and the training actor's (its two kills may be one restart)
     # every reported transition is saved, up to the recipe's capacity (a fast machine fills it and the ring wraps)
     saved = min(hist[-1]["transitions"], SMOKE_CAPACITY)
     assert len(B.load_buffer(run / "buffers" / "motion", SMOKE_CAPACITY)) == saved
@@ -252,19 +269,16 @@ def test_ray_runtime_survives_a_killed_node(tmp_path, actor):
     for key in ("train_steps", "weights_version", "refined_plans"):
         seq = [r[key] for r in hist]
         assert seq == sorted(seq), (key, seq)
-    if in_round:  # the round the kill cut short was evaluated and checkpointed again, once
-        assert [r["round"] for r in hist] == [1, 2, 3]
-    if actor == "MotionActor":  # a Ray run resumes: buffers reloaded, totals count on from the last round
-        out = _train("recipes/pickplace2d/smoke-ray.yaml", run, "--resume", "train.rounds=4",
-                     f"runtime.round_min={_loaded(1.0)}", "eval.episodes=2", "runtime.motion_nodes=2",
-                     "train.time_budget_min=30", timeout=300 + 4 * 60 * _loaded(1.0))
-        assert out.returncode == 0, out.stderr[-2000:]
-        assert "resuming" in out.stderr
-        more = json.loads((run / "history.json").read_text())
-        assert len(more) == 4 and more[3]["refined_plans"] > hist[-1]["refined_plans"]
-        assert more[3]["train_steps"] >= hist[-1]["train_steps"]
-        assert len(B.load_buffer(run / "buffers" / "motion", SMOKE_CAPACITY)) == min(more[3]["transitions"],
-                                                                                      SMOKE_CAPACITY)
+    # a Ray run resumes: buffers reloaded, totals count on from the last round
+    out = _train("recipes/pickplace2d/smoke-ray.yaml", run, "--resume", "train.rounds=5",
+                 f"runtime.round_min={_loaded(0.5)}", "eval.episodes=2", "runtime.motion_nodes=2",
+                 "train.time_budget_min=30", timeout=300 + 4 * 60 * _loaded(0.5))
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "resuming" in out.stderr
+    more = json.loads((run / "history.json").read_text())
+    assert len(more) == 5 and more[4]["refined_plans"] > hist[-1]["refined_plans"]
+    assert more[4]["train_steps"] >= hist[-1]["train_steps"]
+    assert len(B.load_buffer(run / "buffers" / "motion", SMOKE_CAPACITY)) == min(more[4]["transitions"], SMOKE_CAPACITY)
 
 
 def test_recipe_runtime_errors(tmp_path):

@@ -35,7 +35,8 @@ def env_factory(domain_name: str, config, seed: int, **kwargs):
 
 
 def make_expert(domain_name: str, config, action_noise: float, seed: int, run_dir=None, node: str = "expert",
-                learner_lead: tuple[float, int] | None = None):
+                learner_lead: tuple[float, int] | None = None, noise_steps: float = 1.0,
+                noise_schemas: tuple[str, ...] | None = None):
     """``learner_lead``: (share, max steps) of episodes the run's learner starts
     (:class:`~tamprl.tamp.handoff.LearnerLead`, which reads it from ``run_dir``)."""
     from tamprl.data.run_log import RunLog
@@ -46,7 +47,8 @@ def make_expert(domain_name: str, config, action_noise: float, seed: int, run_di
     small_net_cpu_mode()
     log = RunLog(run_dir) if run_dir is not None else None
     solver = make_solver(make_domain(domain_name, config))
-    expert = ExpertPolicy(solver, action_noise=action_noise, seed=seed, run_log=log, node=node)
+    expert = ExpertPolicy(solver, action_noise=action_noise, seed=seed, run_log=log, node=node, noise_steps=noise_steps,
+                          noise_schemas=noise_schemas)
     if learner_lead is None or learner_lead[0] <= 0:
         return expert
     from pathlib import Path
@@ -78,7 +80,8 @@ class SupervisionCollector:
 
     def __init__(self, domain_name: str, config, seed: int, workers: int = 1, action_noise: float = 0.0,
                  pixels: bool = False, pixel_size: int = 80, run_dir=None,
-                 learner_lead: tuple[float, int] | None = None):
+                 learner_lead: tuple[float, int] | None = None, noise_steps: float = 1.0,
+                 noise_schemas: tuple[str, ...] | None = None):
         """``domain_name``, ``config``: the recipe's domain and its section; ``run_dir``:
         the experts log their plans and trajectories to its event log; ``learner_lead``:
         see :func:`make_expert`."""
@@ -90,8 +93,8 @@ class SupervisionCollector:
         self.observation_keys = domain_class(domain_name).observation_keys
         seeds = [derive(seed, "collect-worker", w) for w in range(workers)] if workers > 1 else [seed]
         envs = [partial(make_env, domain_name, config, s, pixels, pixel_size) for s in seeds]
-        experts = [partial(make_expert, domain_name, config, action_noise, s, run_dir, f"expert-{w}", learner_lead)
-                   for w, s in enumerate(seeds)]
+        experts = [partial(make_expert, domain_name, config, action_noise, s, run_dir, f"expert-{w}", learner_lead,
+                           noise_steps, noise_schemas) for w, s in enumerate(seeds)]
         first = envs[0]()
         steps = first.max_steps  # one episode's frames per worker and batch
         with warnings.catch_warnings():

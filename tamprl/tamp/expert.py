@@ -39,7 +39,8 @@ class ExpertPolicy(TensorDictModuleBase):
     """Plans with a :class:`TAMPSolver` and tracks the refined trajectories."""
 
     def __init__(self, solver: TAMPSolver, max_replans_per_episode: int = 3,
-                 action_noise: float = 0.0, seed: int = 0, run_log=None, node: str = "expert"):
+                 action_noise: float = 0.0, seed: int = 0, run_log=None, node: str = "expert",
+                 noise_steps: float = 1.0, noise_schemas: tuple[str, ...] | None = None):
         """``run_log``: a :class:`~tamprl.data.run_log.RunLog` that gets every plan and
         refined trajectory (for ``tamprl export-mcap``)."""
         super().__init__()
@@ -50,6 +51,24 @@ class ExpertPolicy(TensorDictModuleBase):
         # tracking controller recovers from small deviations, which plain
         # demonstrations never visit.
         self.action_noise = action_noise
+        # Independent noise each step barely moves a tracked arm: the tracker's feedback
+        # cancels it within a few steps (RoboSuite: 0.05 rad/s keeps the joints within ~0.01 rad).
+        # With a correlation time of ``noise_steps`` control steps (an AR(1) process of
+        # the same std), a drift lasts long enough to leave the arm centimetres and
+        # degrees off its path, and the rows show the way back from there.
+        if noise_steps < 1:
+            raise ValueError(f"noise_steps must be at least 1 (control steps), got {noise_steps}")
+        self.noise_steps = float(noise_steps)
+        self._noise: np.ndarray | None = None  # (B, width): each row's current AR(1) draw
+        # Only while the expert executes these schemas (all where None): drift during an
+        # approach leaves the hand where a policy's approach ends, off the grasp pose, and
+        # the grasp that follows shows the way back, where drift in a grasp knocks objects over.
+        names = solver.domain.vocabulary.schemas
+        unknown = sorted(set(noise_schemas or ()) - set(names))
+        if unknown:
+            raise ValueError(f"collect.action_noise_schemas: unknown schema(s) {unknown}; this domain's schemas "
+                             f"are {list(names)}")
+        self._noisy = None if noise_schemas is None else np.array([n in noise_schemas for n in names])
         self._rng = np.random.default_rng(seed)
         self.solver = solver
         self.domain = solver.domain
@@ -125,15 +144,31 @@ class ExpertPolicy(TensorDictModuleBase):
             self._plan(state, obs, goal, seed, step)
         return None, state
 
-    def perturb(self, action: np.ndarray) -> np.ndarray:
+    def perturb(self, action: np.ndarray, new_episode: np.ndarray | None = None,
+                task: np.ndarray | None = None) -> np.ndarray:
         """The executed controls: ``action`` (B, A) with DART noise on the domain's
-        ``perturbed_controls`` (drawn for every row, planned or not)."""
+        ``perturbed_controls`` (drawn for every row, planned or not). ``new_episode``
+        (B,): rows whose correlated noise starts afresh; ``task`` (B,): each row's
+        schema, for ``noise_schemas``."""
         if self.action_noise <= 0:
             return action
         out = action.copy()
         part = self.domain.perturbed_controls
         width = len(range(action.shape[-1])[part])
-        out[:, part] = np.clip(out[:, part] + self._rng.normal(0.0, self.action_noise, (len(out), width)), -1.0, 1.0)
+        fresh = self._rng.normal(0.0, self.action_noise, (len(out), width))
+        if self.noise_steps > 1:
+            if self._noise is None or self._noise.shape != fresh.shape:
+                self._noise = fresh  # a stationary draw to start from
+            else:
+                rho = float(np.exp(-1.0 / self.noise_steps))
+                drift = rho * self._noise + np.sqrt(1.0 - rho * rho) * fresh
+                if new_episode is not None:
+                    drift[new_episode] = fresh[new_episode]
+                self._noise = drift
+            fresh = self._noise
+        if self._noisy is not None and task is not None:
+            fresh = fresh * self._noisy[task][:, None]
+        out[:, part] = np.clip(out[:, part] + fresh, -1.0, 1.0)
         return out
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -173,7 +208,7 @@ class ExpertPolicy(TensorDictModuleBase):
         seen = tensordict.get(keys.OBSERVATION).reshape(len(obs), -1)  # what the policies see
         att = self.domain.expert_attention(seen, task_t, params_t, torch.from_numpy(goal))
         shape = tensordict.batch_size
-        executed = self.perturb(action)
+        executed = self.perturb(action, new_episode=steps == 0, task=task)
         tensordict.set(keys.EXPERT_ACTION, torch.from_numpy(action).reshape(*shape, A))
         tensordict.set(keys.ACTION, torch.from_numpy(executed).reshape(*shape, A))
         tensordict.set(keys.TASK, task_t.reshape(shape))

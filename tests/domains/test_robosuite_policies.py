@@ -207,8 +207,9 @@ def test_noisy_observations_the_expert_plans_from_the_true_state():
     check_env_specs(env)
     ranges = F.initial_ranges(("can",))
     diffs = []
+    blank = env.reset().empty()  # a robosuite reset costs a second: one for the template, one per problem
     for seed in range(20):
-        td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed])))
+        td = env.reset(blank.clone().set(keys.PROBLEM_SEED, torch.tensor([seed])))
         diffs.append((td[keys.OBSERVATION] - td[keys.STATE]).numpy())
     sd = np.std(diffs, axis=0)
     varied = ranges > 1e-3
@@ -218,7 +219,7 @@ def test_noisy_observations_the_expert_plans_from_the_true_state():
     expert = ExpertPolicy(make_solver(domain))
     successes = 0
     for seed in SEEDS[:2]:
-        td = env.reset(env.reset().empty().set(keys.PROBLEM_SEED, torch.tensor([seed])))
+        td = env.reset(blank.clone().set(keys.PROBLEM_SEED, torch.tensor([seed])))
         roll = env.rollout(env.max_steps, expert, tensordict=td, auto_reset=False, break_when_any_done=True)
         successes += bool(roll["next", keys.SUCCESS][-1])
     assert successes >= 1
