@@ -72,3 +72,13 @@ def test_recipe_names_a_bad_noise_schema_or_correlation():
     r = load_recipe("recipes/pickplace2d/smoke.yaml", ["collect.action_noise_schemas=[transfer]",
                                                        "collect.action_noise_steps=8"])
     assert r.collect.action_noise_schemas == ["transfer"] and r.collect.action_noise_steps == 8.0
+
+
+def test_collector_workers_build_their_expert_with_the_recipes_noise():
+    from tamprl.data.collection import make_expert
+    from tamprl.domains.pickplace2d.config import PickPlace2DConfig
+
+    expert = make_expert("pickplace2d", PickPlace2DConfig(objects=1), 0.2, seed=3, noise_steps=8,
+                         noise_schemas=("transfer",))
+    assert expert.action_noise == 0.2 and expert.noise_steps == 8.0
+    assert [bool(x) for x in expert._noisy] == [n == "transfer" for n in expert.domain.vocabulary.schemas]
