@@ -92,6 +92,10 @@ class PolicyInputs:
     # the datasets' attention labels (``Domain.expert_attention``) are not the policy's
     # attention: π_lo's loss recomputes it from the rows
     recompute_attention: bool = False
+    # π_lo's control networks: one per schema and per object the action names (the
+    # vocabulary's ``object_slot``), where one network per schema serves objects whose
+    # motions differ (robosuite's milk and cereal grasps: height, yaw, closure)
+    motion_per_object: bool = False
 
 
 class Domain(ABC):

@@ -53,6 +53,7 @@ def hierarchical(domain, cfg) -> HierarchicalPolicy:
         inputs.motion_keys, _dims(domain, inputs.motion_keys), inputs.attention_dim, _action_dim(domain),
         len(vocab.schemas), tuple(cfg.motion_hidden), input_scales=inputs.motion_scales,
         observation_entries=inputs.motion_entries, entry_scales=inputs.motion_entry_scales,
+        objects=vocab.slot_sizes[vocab.object_slot] if inputs.motion_per_object else 1, object_slot=vocab.object_slot,
     )
     return HierarchicalPolicy(task, AttentionModule(inputs.attention), motion)
 

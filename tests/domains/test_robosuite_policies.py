@@ -125,6 +125,40 @@ def test_robot_motion_inputs_make_an_action_blind_to_the_other_objects():
         make_domain("robosuite-pickplace", {"objects": "can", "motion_inputs": "objects"})
 
 
+def test_object_networks_give_each_object_its_own_control_network():
+    """``object_networks``: a control network per schema and object. A row runs the net
+    of its schema and of the object its action names, alone or in a batch, and the loss
+    of a row trains that net only."""
+    from tensordict import TensorDict
+
+    from tamprl.objectives.motion_imitation import MotionImitationLoss
+    from tamprl.policies.kinds import build_policy
+    from tamprl.recipes import recipe_from_dict
+
+    recipe = recipe_from_dict({"domain": {"name": "robosuite-pickplace", "objects": "cereal,milk",
+                                          "motion_inputs": "robot", "object_networks": True}}, "<test>")
+    policy = build_policy(recipe)
+    motion = policy.motion_policy
+    assert len(motion.nets) == 4 * 2  # moveto, grasp, moveholding, putdown; milk, cereal
+    obs = 0.02 * torch.randn(4, F.obs_dim(2), generator=torch.Generator().manual_seed(0))  # controls off tanh's flat
+    task, params = torch.tensor([1, 1, 2, 0]), torch.tensor([[0], [1], [1], [0]])
+    td = policy.attention(TensorDict({keys.OBSERVATION: obs, keys.GOAL: torch.ones(4, 2), keys.TASK: task,
+                                      keys.TASK_PARAMS: params}, [4]))
+    with torch.no_grad():
+        batch = motion.controls(td)
+        for i, net in enumerate((2 * 1 + 0, 2 * 1 + 1, 2 * 2 + 1, 0)):
+            x = torch.cat([obs[i, :F.OBJECTS_START] * motion.entry_scales, td[keys.ATTENTION][i]])
+            assert torch.allclose(batch[i], motion.nets[net](x), rtol=1e-4, atol=1e-5)
+            assert torch.allclose(motion.controls(td[i]), batch[i], rtol=1e-4, atol=1e-5)  # one row: its own net alone
+    loss = MotionImitationLoss(motion)
+    row = td[1:2].clone()
+    row.set(keys.ACTION, torch.zeros(1, 8))
+    loss(row)["loss_motion"].backward()
+    touched = [i for i, net in enumerate(motion.nets) if any(p.grad is not None and p.grad.abs().sum() > 0
+                                                              for p in net.parameters())]
+    assert touched == [3]  # grasp (1) of the cereal (object 1)
+
+
 def test_the_neighbour_input_is_the_nearest_other_objects_offset_from_the_actions_object():
     """``neighbour_input``: π_lo's attention ends with where the nearest other object
     stands from the action's object (hand frame, scaled like the offsets), so a control

@@ -36,7 +36,7 @@ def parse_objects(spec: str) -> tuple[str, ...]:
 @dataclass
 class RoboSuitePickPlaceConfig(DomainConfig):
     weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw", "object_kind", "motion_inputs", "task_features",
-                                               "neighbour_input")
+                                               "neighbour_input", "object_networks")
 
     # the objects in the scene, each to its own compartment of the right bin:
     # can | milk | bread | cereal | cereal,milk | all (any comma-separated subset)
@@ -69,6 +69,10 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     # object (features.attention): with motion_inputs=robot, the one thing of the rest of
     # the scene a control network needs to keep the fingers and the carried object off it
     neighbour_input: bool = False
+    # π_lo has a control network per schema and object, where one per schema serves
+    # every object: robosuite's objects are one of each kind, so each object's motions
+    # get the network a one-object scene's policy has (its grasps alone learn in minutes)
+    object_networks: bool = False
     # π_hi also reads each object's nearness to the hand and to its target
     # (features.proximity): one number per object says which one is held or placed
     task_features: bool = False

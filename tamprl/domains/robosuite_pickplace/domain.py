@@ -387,4 +387,5 @@ class RoboSuitePickPlaceDomain(Domain):
             task_features_dim=F.proximity_dim(n) if self.config.task_features else 0,
             motion_entries=tuple(range(F.OBJECTS_START)) if robot_only else None,
             motion_entry_scales=obs[:F.OBJECTS_START] if robot_only else None,
+            motion_per_object=self.config.object_networks,
         )
