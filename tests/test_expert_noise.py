@@ -40,7 +40,7 @@ def test_correlated_noise_keeps_its_std_and_drifts_over_steps(solver):
     rho = np.exp(-1 / 10)
     assert np.allclose([_lag1(drift[:, r, c]) for r in range(4) for c in range(3)], rho, atol=0.05)
     assert np.allclose([_lag1(white[:, r, c]) for r in range(4) for c in range(3)], 0.0, atol=0.06)
-    # a drift moves a tracked arm further: 10 steps of it sum to far more than 10 independent draws
+    # what moves an arm is the noise summed over steps: 10 steps of drift sum to far more than 10 independent draws
     assert np.abs(drift[:6000 // 10 * 10, 0, 0].reshape(-1, 10).sum(1)).mean() > \
         2 * np.abs(white[:6000 // 10 * 10, 0, 0].reshape(-1, 10).sum(1)).mean()
 

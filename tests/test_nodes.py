@@ -205,8 +205,7 @@ def _age_s(pid: str) -> float:
 
 
 def _cmdline(pid: str) -> str:
-    out = subprocess.run(["ps", "-o", "args=", "-p", pid], capture_output=True, text=True).stdout.strip()
-    return out
+    return subprocess.run(["ps", "-o", "args=", "-p", pid], capture_output=True, text=True).stdout.strip()
 
 
 def _run_actors(title: str, since: float) -> list[str]:

@@ -23,10 +23,10 @@ import sys  # noqa: E402
 import warnings  # noqa: E402
 
 
-def _setting(text: str) -> tuple[float, float, tuple[str, ...] | None]:
+def _setting(text: str) -> tuple[float, float, tuple[str, ...]]:
     try:
         std, steps, schemas = text.split(":")
-        return float(std), float(steps), None if schemas == "all" else tuple(schemas.split(","))
+        return float(std), float(steps), () if schemas == "all" else tuple(schemas.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"--settings {text!r}: expected STD:STEPS:SCHEMAS, e.g. 0.3:10:moveto") from None
 
@@ -91,7 +91,7 @@ def main() -> None:
             success += bool(roll["next", keys.SUCCESS][-1].item())
             lengths.append(roll.shape[0])
         pct = lambda a, p: round(float(np.percentile(a, p)), 4) if a else None  # noqa: E731
-        rows.append(dict(std=std, steps=steps, schemas="all" if schemas is None else ",".join(schemas),
+        rows.append(dict(std=std, steps=steps, schemas=",".join(schemas) or "all",
                          success=success, problems=args.problems, mean_length=round(float(np.mean(lengths)), 1),
                          deviation_p50=pct(dev, 50), deviation_p90=pct(dev, 90),
                          start_p50=pct(starts, 50), start_p90=pct(starts, 90)))

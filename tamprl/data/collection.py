@@ -36,7 +36,7 @@ def env_factory(domain_name: str, config, seed: int, **kwargs):
 
 def make_expert(domain_name: str, config, action_noise: float, seed: int, run_dir=None, node: str = "expert",
                 learner_lead: tuple[float, int] | None = None, noise_steps: float = 1.0,
-                noise_schemas: tuple[str, ...] | None = None):
+                noise_schemas: tuple[str, ...] = ()):
     """``learner_lead``: (share, max steps) of episodes the run's learner starts
     (:class:`~tamprl.tamp.handoff.LearnerLead`, which reads it from ``run_dir``)."""
     from tamprl.data.run_log import RunLog
@@ -81,7 +81,7 @@ class SupervisionCollector:
     def __init__(self, domain_name: str, config, seed: int, workers: int = 1, action_noise: float = 0.0,
                  pixels: bool = False, pixel_size: int = 80, run_dir=None,
                  learner_lead: tuple[float, int] | None = None, noise_steps: float = 1.0,
-                 noise_schemas: tuple[str, ...] | None = None):
+                 noise_schemas: tuple[str, ...] = ()):
         """``domain_name``, ``config``: the recipe's domain and its section; ``run_dir``:
         the experts log their plans and trajectories to its event log; ``learner_lead``:
         see :func:`make_expert`."""

@@ -43,7 +43,7 @@ class MotionNode:
         self.env = self.domain.make_env(seed=seed)
         self.expert = ExpertPolicy(self.solver, action_noise=recipe.collect.action_noise, seed=seed,
                                    run_log=None, node=name, noise_steps=recipe.collect.action_noise_steps,
-                                   noise_schemas=tuple(recipe.collect.action_noise_schemas) or None)
+                                   noise_schemas=tuple(recipe.collect.action_noise_schemas))
         self.weights, self.feedback, self.feedback_after = weights, feedback, feedback_after
         self.run_log = run_log
         self.name = name

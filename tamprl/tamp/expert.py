@@ -40,7 +40,7 @@ class ExpertPolicy(TensorDictModuleBase):
 
     def __init__(self, solver: TAMPSolver, max_replans_per_episode: int = 3,
                  action_noise: float = 0.0, seed: int = 0, run_log=None, node: str = "expert",
-                 noise_steps: float = 1.0, noise_schemas: tuple[str, ...] | None = None):
+                 noise_steps: float = 1.0, noise_schemas: tuple[str, ...] = ()):
         """``run_log``: a :class:`~tamprl.data.run_log.RunLog` that gets every plan and
         refined trajectory (for ``tamprl export-mcap``)."""
         super().__init__()
@@ -60,15 +60,15 @@ class ExpertPolicy(TensorDictModuleBase):
             raise ValueError(f"noise_steps must be at least 1 (control steps), got {noise_steps}")
         self.noise_steps = float(noise_steps)
         self._noise: np.ndarray | None = None  # (B, width): each row's current AR(1) draw
-        # Only while the expert executes these schemas (all where None): drift during an
+        # Only while the expert executes these schemas (all where empty): drift during an
         # approach leaves the hand where a policy's approach ends, off the grasp pose, and
         # the grasp that follows shows the way back, where drift in a grasp knocks objects over.
         names = solver.domain.vocabulary.schemas
-        unknown = sorted(set(noise_schemas or ()) - set(names))
+        unknown = sorted(set(noise_schemas) - set(names))
         if unknown:
             raise ValueError(f"collect.action_noise_schemas: unknown schema(s) {unknown}; this domain's schemas "
                              f"are {list(names)}")
-        self._noisy = None if noise_schemas is None else np.array([n in noise_schemas for n in names])
+        self._noisy = np.array([n in noise_schemas for n in names]) if noise_schemas else None
         self._rng = np.random.default_rng(seed)
         self.solver = solver
         self.domain = solver.domain

@@ -153,7 +153,7 @@ class ImitationTrainer:
                 r.domain_name, r.domain, derive(r.seed, "collect", self.round), workers=r.collect.workers,
                 action_noise=r.collect.action_noise, pixels=r.env.pixels, pixel_size=r.env.pixel_size,
                 run_dir=self.run_dir, learner_lead=self._learner_lead, noise_steps=r.collect.action_noise_steps,
-                noise_schemas=tuple(r.collect.action_noise_schemas) or None,
+                noise_schemas=tuple(r.collect.action_noise_schemas),
             )
         stats = self._collector.collect(r.collect.episodes_per_round, self.task_buffer, self.motion_buffer,
                                         desc=f"round {self.round + 1}: expert episodes", progress=self.progress,
