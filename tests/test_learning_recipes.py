@@ -18,6 +18,8 @@ def test_every_robosuite_recipe_loads():
     for p in paths:
         r = load_recipe(p)  # raises RecipeError naming the file and key on a bad one
         assert r.domain_name == "robosuite-pickplace" and r.domain.object_names, p
+    with pytest.raises(RecipeError, match=r"domain.stop_decel must be in \[0, 100\] .* got -1.0"):
+        load_recipe(paths[0], ["domain.stop_decel=-1.0"])
 
 
 def test_every_shipped_recipe_loads_and_the_ablations_differ_where_they_say():

@@ -196,3 +196,48 @@ def test_the_neighbour_rule_turns_the_grasp_across_the_neighbour_and_off_keeps_t
     assert sorted(np.round(np.mod(with_rule, np.pi), 6)) == sorted(np.round(np.mod(without, np.pi), 6))
     world.obj_pos[c, :2] = world.obj_pos[m, :2] + 0.3 * np.array([np.cos(base), np.sin(base)])
     assert np.allclose(grasp_yaws(world, m, hand), without)  # no neighbour within NEIGHBOUR_XY: the same
+
+
+def test_retime_with_stop_decel_runs_at_speed_then_slows_into_the_last_waypoint():
+    from tamprl.domains.robosuite_pickplace.execute import TRACK_SPEED, retime
+
+    dt, decel = 0.05, 2.5
+    path = np.zeros((4, 7))
+    path[:, 0] = [0.0, 0.3, 0.3, 0.7]  # a repeated waypoint adds no stop
+    path[:, 3] = [0.0, -0.1, -0.1, -0.2]
+    ref = retime(path, dt, decel=decel)
+    assert np.allclose(ref[0], path[0]) and np.allclose(ref[-1], path[-1])
+    steps = np.max(np.abs(np.diff(ref, axis=0)), axis=1) / dt  # the fastest joint's speed per step
+    assert steps.max() <= TRACK_SPEED + 1e-9 and np.all(np.diff(ref[:, 0]) > 0)
+    left = np.max(np.abs(ref[:-1] - path[-1]), axis=1)  # how far the path still goes, per step
+    assert np.all(steps <= np.sqrt(2 * decel * left) + 1e-9)  # the speed is bounded by the distance left
+    plain = retime(path, dt)
+    plain_steps = np.max(np.abs(np.diff(plain, axis=0)), axis=1) / dt
+    # the same speeds until the slowing, and the plain path's full speed to its end
+    assert steps[0] == pytest.approx(plain_steps[0]) and steps[-1] < 0.5 * plain_steps[-1]
+    assert plain_steps[-1] == pytest.approx(TRACK_SPEED) and len(ref) > len(plain) - 3
+
+
+def test_stop_decel_slows_the_expert_near_an_actions_end(two, two_runs):
+    """The expert's commands (π_lo's labels) near the end of an approach: full speed
+    until the last waypoint without ``stop_decel``, a speed that falls with the distance
+    left with it."""
+    from tamprl.domains.robosuite_pickplace import sim
+    from tamprl.domains.robosuite_pickplace.execute import StepProgram, normalized, robosuite_action
+
+    domain, _ = two
+    problem, step = two_runs[0].problem, two_runs[0].solution.steps[0]
+    assert parse_action(step.action)[0] == "moveto"
+    env = domain.env
+    near = {}
+    for decel in (0.0, 1.0):
+        domain.set_scene(env, problem)
+        adapter = sim.JointVelocityAction.for_env(env)  # it integrates from the arm's state
+        prog = StepProgram(step.traj, 1.0 / env.control_freq, decel)
+        speeds = []
+        while (cmd := prog.command(sim.arm_q(env), sim.gripper_q(env))) is not None:
+            if np.max(np.abs(sim.arm_q(env) - step.traj[-1, :7])) < 0.03:
+                speeds.append(np.max(np.abs(cmd[:7])))
+            env.step(robosuite_action(adapter, normalized(cmd)))
+        near[decel] = max(speeds)
+    assert near[1.0] < 0.7 * near[0.0], near

@@ -82,6 +82,11 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     # replanned with the other object first): what π_lo reads with motion_inputs=robot
     # cannot see the neighbour, so the rule is noise to it
     neighbour_yaw: bool = True
+    # the expert's re-timed paths slow down to their last waypoint at this deceleration
+    # of the fastest joint (rad/s^2; 0: full speed to the end, then a stop in one step).
+    # π_lo reads positions only, so with an abrupt stop its labels near an action's end
+    # jump from full speed to none: its approaches overshoot and π_hi switches in motion
+    stop_decel: float = 0.0
 
     @property
     def kind_in_attention(self) -> bool:
@@ -112,6 +117,8 @@ class RoboSuitePickPlaceConfig(DomainConfig):
             bad("motion_inputs", f"must be one of {', '.join(MOTION_INPUTS)}")
         if not 0.0 <= self.clearance <= 0.05:
             bad("clearance", "must be in [0, 0.05] m")
+        if not 0.0 <= self.stop_decel <= 100.0:
+            bad("stop_decel", "must be in [0, 100] rad/s^2 (0: no slowing before a path's end)")
 
     def for_evaluation(self) -> "RoboSuitePickPlaceConfig":
         return dataclasses.replace(self, goal_sizes=list(self.eval_goal_sizes or self.goal_sizes))

@@ -280,7 +280,7 @@ class RoboSuitePickPlaceDomain(Domain):
         from tamprl.domains.robosuite_pickplace.execute import execute_steps
 
         self.set_scene(self.env, problem)
-        return execute_steps(self.env, steps, problem.goal, render=render)
+        return execute_steps(self.env, steps, problem.goal, render=render, decel=self.config.stop_decel)
 
     def video_run(self, run, path: str, size: int = 128, fps: int | None = None) -> int:
         from tamprl.domains.robosuite_pickplace import sim
@@ -309,7 +309,7 @@ class RoboSuitePickPlaceDomain(Domain):
     def tracker(self, step, observation: np.ndarray, goal: np.ndarray):
         from tamprl.domains.robosuite_pickplace.tracking import StepTracker
 
-        return StepTracker(step)
+        return StepTracker(step, decel=self.config.stop_decel)
 
     # -- the learning side --
     def make_env(self, seed: int = 0, pixels: bool = False, pixel_size: int = 128, evaluation: bool = False):

@@ -35,21 +35,39 @@ SETTLE_STEPS = 15
 ARRIVED = 0.01
 
 
-def retime(waypoints: np.ndarray, dt: float, speed: float = TRACK_SPEED) -> np.ndarray:
+def retime(waypoints: np.ndarray, dt: float, speed: float = TRACK_SPEED, decel: float = 0.0) -> np.ndarray:
     """The (T, 7) joint waypoints as a reference at every control step: each segment
-    takes as many steps as its largest joint change needs at ``speed``."""
-    out = [waypoints[0]]
+    takes as many steps as its largest joint change needs at ``speed``. With ``decel``
+    (rad/s^2) the same path at the same speeds is slowed at the end so that it stops at
+    the last waypoint: there, the fastest joint's speed is at most sqrt(2 decel left), a
+    function of the distance left (measured by the largest joint change)."""
+    out = [np.asarray(waypoints[0], float)]
     for a, b in zip(waypoints[:-1], waypoints[1:]):
         n = max(1, int(np.ceil(np.max(np.abs(b - a)) / (speed * dt))))
         out.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
-    return np.array(out)
+    ref = np.array(out)
+    if decel <= 0.0 or len(ref) < 2:
+        return ref
+    step = np.max(np.abs(np.diff(ref, axis=0)), axis=1)
+    ref = ref[np.r_[True, step > 1e-12]]  # a repeated waypoint's pause ends nowhere
+    step = step[step > 1e-12]
+    along = np.r_[0.0, np.cumsum(step)]
+    total = along[-1]
+    # a few dozen steps a path: the loop is the executor's, once per refined step, not SCO's
+    s, ss = 0.0, [0.0]
+    while total - s > 1e-9:
+        i = min(int(np.searchsorted(along, s, side="right")) - 1, len(step) - 1)
+        s = min(total, s + min(step[i], dt * np.sqrt(2.0 * decel * (total - s))))
+        ss.append(s)
+    ss[-1] = total
+    return np.stack([np.interp(ss, along, ref[:, j]) for j in range(ref.shape[1])], axis=1)
 
 
 class StepProgram:
     """The controls of one refined step: follow the re-timed waypoints; where the
     gripper command changes, stand still while it opens or closes."""
 
-    def __init__(self, traj: np.ndarray, dt: float):
+    def __init__(self, traj: np.ndarray, dt: float, decel: float = 0.0):
         self.dt = dt
         grip = traj[:, 7]
         # segments between gripper changes: (joint reference, gripper command, then wait)
@@ -57,10 +75,10 @@ class StepProgram:
         start = 0
         for t in range(1, len(traj)):
             if grip[t] != grip[t - 1]:
-                self.phases.append((retime(traj[start: t + 1, :7], dt), float(grip[t - 1])))
+                self.phases.append((retime(traj[start: t + 1, :7], dt, decel=decel), float(grip[t - 1])))
                 self.phases.append((np.repeat(traj[t:t + 1, :7], GRIPPER_STEPS, axis=0), float(grip[t])))
                 start = t
-        self.phases.append((retime(traj[start:, :7], dt), float(grip[-1])))
+        self.phases.append((retime(traj[start:, :7], dt, decel=decel), float(grip[-1])))
         self.waits = {2 * i + 1 for i in range(len(self.phases) // 2)}  # the phases that are gripper waits
         self.phase, self.k, self.settle = 0, 0, 0
         self.final = traj[-1, :7]
@@ -134,14 +152,15 @@ def goal_success(env, goal) -> tuple[bool, bool]:
     return bool(in_bins), bool(near)
 
 
-def execute_steps(env, steps, goal, render=None, max_steps: int = 100000) -> Execution:
-    """Track each refined step in ``env`` (already reset to the problem's scene)."""
+def execute_steps(env, steps, goal, render=None, max_steps: int = 100000, decel: float = 0.0) -> Execution:
+    """Track each refined step in ``env`` (already reset to the problem's scene);
+    ``decel``: the paths' slowing before their ends (``domain.stop_decel``)."""
     adapter = S.JointVelocityAction.for_env(env)
     dt = 1.0 / env.control_freq
     n = 0
     frames = []
     for step in steps:
-        prog = StepProgram(step.traj, dt)
+        prog = StepProgram(step.traj, dt, decel)
         while n < max_steps:
             cmd = prog.command(S.arm_q(env), S.gripper_q(env))
             if cmd is None:

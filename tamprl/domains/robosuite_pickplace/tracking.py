@@ -14,9 +14,9 @@ DEVIATION_LIMIT = 0.25
 class StepTracker:
     """:class:`StepProgram` behind the protocol's tracker."""
 
-    def __init__(self, step, control_freq: int = S.CONTROL_FREQ):
+    def __init__(self, step, control_freq: int = S.CONTROL_FREQ, decel: float = 0.0):
         self.action = step.action
-        self.program = StepProgram(step.traj, 1.0 / control_freq)
+        self.program = StepProgram(step.traj, 1.0 / control_freq, decel)
 
     @property
     def done(self) -> bool:

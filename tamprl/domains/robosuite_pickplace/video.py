@@ -37,7 +37,8 @@ def record(domain, problem, steps, path: str, size: int = 128, fps: int = S.CONT
         domain.set_scene(env, problem)
         fast_render_flags(env)
         first = frame(env, size)
-        run = execute_steps(env, steps, problem.goal, render=lambda e: frame(e, size))
+        run = execute_steps(env, steps, problem.goal, render=lambda e: frame(e, size),
+                            decel=domain.config.stop_decel)
         with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=1) as writer:
             for f in [first, *run.frames]:
                 writer.append_data(f)
