@@ -62,6 +62,7 @@ def planner_episode(domain, solver, env, policy, seed: int, grasp_delay: int) ->
     import torch
 
     from tamprl.data import keys
+    from tamprl.domains.robosuite_pickplace.motion import parse_action
     from tamprl.task.grounded import Plan
 
     vocab = domain.vocabulary
@@ -83,9 +84,10 @@ def planner_episode(domain, solver, env, policy, seed: int, grasp_delay: int) ->
             # once the hand has retreated above the object (at most SETTLE_MAX steps more);
             # an approach or a carry as soon as it arrives, as the execution monitor judges
             held_for += 1
-            if current.startswith("(grasp"):
+            schema, _ = parse_action(current)
+            if schema == "grasp":
                 done = held_for > grasp_delay and (still or held_for >= SETTLE_MAX)
-            elif current.startswith("(putdown"):
+            elif schema == "putdown":
                 done = retreated(domain, world, current) or held_for >= SETTLE_MAX
             else:
                 done = True
@@ -106,9 +108,10 @@ def planner_episode(domain, solver, env, policy, seed: int, grasp_delay: int) ->
             success, reason = True, ""
             break
     offset = None
-    if not success and current is not None and current.startswith("(moveto"):
+    if not success and current is not None and parse_action(current)[0] == "moveto":
         offset = approach_offset(domain, domain.world_from_env(env), current)
-    return {"seed": seed, "success": success, "last": current, "approach_offset": offset, "steps": steps, "plans": replans, "reason": reason, "actions": actions,
+    return {"seed": seed, "success": success, "steps": steps, "reason": reason, "plans": replans,
+            "actions": actions, "last": current, "approach_offset": offset,
             "reduced": 100.0 * (d0 - env.goal_distance()) / max(d0, 1e-9)}
 
 
