@@ -7,10 +7,11 @@ planner instead of its π_hi, on the held-out problems ``tamprl eval`` uses.
 The planner's π_hi keeps an action until its postcondition holds in the simulator (a
 grasp also until the arm is at rest and ``--grasp-delay`` steps have passed, a putdown
 until the hand has retreated, at most SETTLE_MAX steps more: where the expert's steps
-end), then takes the first action of FF's plan from the state the simulator is in. Each row of the table is one π_hi (the learned one as ``tamprl eval``
-runs it, then the planner's) over the same problems: success rate by robosuite's check,
-the goal distance reduced, and the mean length of the successes. Where the planner's
-row is far above the learned one, π_hi's choices are what fails; where both are low, π_lo.
+end), then takes the first action of FF's plan from the state the simulator is in. Each
+row of the table is one π_hi (the learned one as ``tamprl eval`` runs it, then the
+planner's) over the same problems: success rate by robosuite's check, the goal distance
+reduced, and the mean length of the successes. Where the planner's row is far above the
+learned one, π_hi's choices are what fails; where both are low, π_lo.
 """
 
 from __future__ import annotations
@@ -34,26 +35,13 @@ RETREATED = 0.75
 
 
 def retreated(domain, world, action: str) -> bool:
-    """The hand at least RETREATED of the putdown's retreat above the placed object."""
+    """The hand at least RETREATED of the putdown's retreat above the placed object's
+    grasp point (the approach point is a whole retreat above it)."""
     from tamprl.domains.robosuite_pickplace import scene
     from tamprl.domains.robosuite_pickplace.motion import parse_action
 
-    _, obj = parse_action(action)
-    site, _ = domain.arm.site(world.robot[:7])
-    grasp_z = world.obj_pos[world.index(obj), 2] + scene.GRASP_HEIGHT[obj]
-    return bool(site[0][2] - grasp_z >= RETREATED * scene.APPROACH)
-
-
-def approach_offset(domain, world, action: str) -> list[float]:
-    """The hand's offset from ``action``'s approach point (x, y, z in m): where a
-    ``moveto`` that never met its postcondition stopped."""
-    from tamprl.domains.robosuite_pickplace import scene
-    from tamprl.domains.robosuite_pickplace.motion import parse_action
-
-    _, obj = parse_action(action)
-    site, _ = domain.arm.site(world.robot[:7])
-    point = world.obj_pos[world.index(obj)] + np.array([0.0, 0.0, scene.GRASP_HEIGHT[obj] + scene.APPROACH])
-    return [round(float(v), 4) for v in site[0] - point]
+    offset = domain.approach_offset(world, parse_action(action)[1])
+    return bool(offset[2] + scene.APPROACH >= RETREATED * scene.APPROACH)
 
 
 def planner_episode(domain, solver, env, policy, seed: int, grasp_delay: int) -> dict:
@@ -109,7 +97,9 @@ def planner_episode(domain, solver, env, policy, seed: int, grasp_delay: int) ->
             break
     offset = None
     if not success and current is not None and parse_action(current)[0] == "moveto":
-        offset = approach_offset(domain, domain.world_from_env(env), current)
+        # where a moveto that never met its postcondition stopped (x, y, z in m)
+        off = domain.approach_offset(domain.world_from_env(env), parse_action(current)[1])
+        offset = [round(float(v), 4) for v in off]
     return {"seed": seed, "success": success, "steps": steps, "reason": reason, "plans": replans,
             "actions": actions, "last": current, "approach_offset": offset,
             "reduced": 100.0 * (d0 - env.goal_distance()) / max(d0, 1e-9)}

@@ -215,7 +215,7 @@ def test_retime_with_stop_decel_runs_at_speed_then_slows_into_the_last_waypoint(
     plain_steps = np.max(np.abs(np.diff(plain, axis=0)), axis=1) / dt
     # the same speeds until the slowing, and the plain path's full speed to its end
     assert steps[0] == pytest.approx(plain_steps[0]) and steps[-1] < 0.5 * plain_steps[-1]
-    assert plain_steps[-1] == pytest.approx(TRACK_SPEED) and len(ref) > len(plain) - 3
+    assert plain_steps[-1] == pytest.approx(TRACK_SPEED) and len(ref) >= len(plain)  # the slowing costs steps
 
 
 def test_stop_decel_slows_the_expert_near_an_actions_end(two, two_runs):

@@ -210,10 +210,13 @@ class RoboSuitePickPlaceDomain(Domain):
                 "putdown": f"(at-target {obj})"}[name] in facts and (name != "putdown" or world.held is None)
 
     def _at_approach(self, world: World, obj: str) -> bool:
-        i = world.index(obj)
+        return bool(np.linalg.norm(self.approach_offset(world, obj)) < ARRIVED)
+
+    def approach_offset(self, world: World, obj: str) -> np.ndarray:
+        """The grip site's offset (m, world frame) from ``obj``'s approach point, APPROACH
+        above its grasp point: where a ``moveto`` ends."""
         p, _ = self.arm.site(world.robot[:7])
-        point = world.obj_pos[i] + np.array([0.0, 0.0, scene.GRASP_HEIGHT[obj] + scene.APPROACH])
-        return bool(np.linalg.norm(p[0] - point) < ARRIVED)
+        return p[0] - (world.obj_pos[world.index(obj)] + np.array([0.0, 0.0, scene.GRASP_HEIGHT[obj] + scene.APPROACH]))
 
     def initial_world(self, problem: RoboSuiteProblem) -> World:
         return problem.world.copy()
