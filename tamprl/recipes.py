@@ -50,6 +50,10 @@ class CollectConfig:
     # only the expert's rows are kept. 0: every episode is the expert's from the start.
     policy_lead: float = 0.0
     policy_lead_steps: int = 200
+    # Arrival rows (data/arrival.py): this many motion rows per arrival of the domain's
+    # arrival_schemas, at the next action's first state, labelled with the arrived action
+    # and a control that holds still. 0: none. π_hi never sees them.
+    arrival_rows: int = 0
 
 
 @dataclass
@@ -427,7 +431,7 @@ def _ignored_by_runtime(recipe: Recipe) -> list[str]:
     unread = []
     if algo == "ppo":
         unread += ["collect.episodes_per_round", "collect.action_noise", "collect.action_noise_steps",
-                   "collect.action_noise_schemas", "collect.policy_lead",
+                   "collect.action_noise_schemas", "collect.policy_lead", "collect.arrival_rows",
                    "train.steps_per_round", "train.mix",
                    "train.polish_min", "train.ema_decay"]
     elif kind != "rounds":
@@ -504,6 +508,12 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
         if unknown:
             bad("collect.action_noise_schemas", f"collect.action_noise_schemas: unknown schema {unknown[0]!r}; "
                                                 f"{recipe.domain_name}'s schemas are {list(names)}")
+    if not 0 <= recipe.collect.arrival_rows <= 20:
+        bad("collect.arrival_rows", f"collect.arrival_rows must be between 0 and 20 (rows per arrival), got "
+                                    f"{recipe.collect.arrival_rows}")
+    if recipe.collect.arrival_rows and not recipe.make_domain().arrival_schemas:
+        bad("collect.arrival_rows", f"collect.arrival_rows: {recipe.domain_name} names no arrival_schemas (schemas "
+                                    f"whose path ends at rest where the next action starts); leave it 0")
     if recipe.collect.policy_lead_steps < 1:
         bad("collect.policy_lead_steps", f"collect.policy_lead_steps must be at least 1, got "
                                          f"{recipe.collect.policy_lead_steps}")

@@ -230,7 +230,7 @@ def test_ray_runtime_survives_killed_nodes(tmp_path):
     every transition the motion nodes reported. Then the run resumes for one more round."""
     pytest.importorskip("ray")
     run = tmp_path / "run"
-    minutes = _loaded(0.25)  # a round; the budget leaves room for 4 and a resumed 5th
+    minutes = _loaded(0.2)  # a round; the budget leaves room for 4 and a resumed 5th
     args = [sys.executable, "-m", "tamprl.cli", "train", "recipes/pickplace2d/smoke-ray.yaml", "--out", str(run), "--quiet",
             "train.rounds=4", f"runtime.round_min={minutes}", "eval.episodes=30",  # a round's end long enough to hit
             "runtime.motion_nodes=2", "train.time_budget_min=30"]
@@ -270,8 +270,8 @@ def test_ray_runtime_survives_killed_nodes(tmp_path):
         assert seq == sorted(seq), (key, seq)
     # a Ray run resumes: buffers reloaded, totals count on from the last round
     out = _train("recipes/pickplace2d/smoke-ray.yaml", run, "--resume", "train.rounds=5",
-                 f"runtime.round_min={_loaded(0.5)}", "eval.episodes=2", "runtime.motion_nodes=2",
-                 "train.time_budget_min=30", timeout=300 + 4 * 60 * _loaded(0.5))
+                 f"runtime.round_min={_loaded(0.25)}", "eval.episodes=2", "runtime.motion_nodes=2",
+                 "train.time_budget_min=30", timeout=300 + 4 * 60 * _loaded(0.25))
     assert out.returncode == 0, out.stderr[-2000:]
     assert "resuming" in out.stderr
     more = json.loads((run / "history.json").read_text())

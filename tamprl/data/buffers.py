@@ -25,6 +25,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
 
 from tamprl.data import keys
+from tamprl.data.arrival import ArrivalHold, arrival_rows
 
 # D_task and D_motion from the base problems; the same from problems the exploration
 # node sent back (task feedback); D_neg, abstract actions the execution monitor rejected.
@@ -75,8 +76,11 @@ def make_buffer(capacity: int, batch_size: int = 256) -> TensorDictReplayBuffer:
     return TensorDictReplayBuffer(storage=LazyMemmapStorage(capacity), batch_size=batch_size)
 
 
-def supervision(frames: TensorDictBase, observation_keys: tuple[str, ...]) -> tuple[TensorDictBase, TensorDictBase]:
-    """Rows the expert vouched for, split into the task and the motion dataset's keys."""
+def supervision(frames: TensorDictBase, observation_keys: tuple[str, ...],
+                hold: ArrivalHold | None = None) -> tuple[TensorDictBase, TensorDictBase]:
+    """Rows the expert vouched for, split into the task and the motion dataset's keys;
+    with ``hold`` (``collect.arrival_rows``), the motion rows end with the batch's arrival
+    rows (``data/arrival.py``)."""
     task_keys, motion_keys = dataset_keys(observation_keys)
     frames = frames.reshape(-1)
     ok = frames[keys.EXPERT_OK].reshape(-1)
@@ -85,6 +89,10 @@ def supervision(frames: TensorDictBase, observation_keys: tuple[str, ...]) -> tu
     motion = good.select(*motion_keys, *extra).clone()
     if keys.EXPERT_ACTION in good.keys(True):
         motion.set(keys.ACTION, good.get(keys.EXPERT_ACTION).clone())  # the label, not the perturbed control
+    if hold is not None:
+        held = arrival_rows(frames, (*motion_keys, *extra), hold)
+        if held is not None:
+            motion = torch.cat([motion, held])
     return good.select(*task_keys, *extra).clone(), motion
 
 

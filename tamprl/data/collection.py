@@ -81,15 +81,16 @@ class SupervisionCollector:
     def __init__(self, domain_name: str, config, seed: int, workers: int = 1, action_noise: float = 0.0,
                  pixels: bool = False, pixel_size: int = 80, run_dir=None,
                  learner_lead: tuple[float, int] | None = None, noise_steps: float = 1.0,
-                 noise_schemas: tuple[str, ...] = ()):
+                 noise_schemas: tuple[str, ...] = (), hold=None):
         """``domain_name``, ``config``: the recipe's domain and its section; ``run_dir``:
         the experts log their plans and trajectories to its event log; ``learner_lead``:
-        see :func:`make_expert`."""
+        see :func:`make_expert`; ``hold``: the arrival rows' :class:`ArrivalHold`, or None."""
         from torchrl.collectors import Collector, MultiSyncCollector
 
         from tamprl.domains import domain_class
 
         self.workers = workers
+        self.hold = hold
         self.observation_keys = domain_class(domain_name).observation_keys
         seeds = [derive(seed, "collect-worker", w) for w in range(workers)] if workers > 1 else [seed]
         envs = [partial(make_env, domain_name, config, s, pixels, pixel_size) for s in seeds]
@@ -130,7 +131,7 @@ class SupervisionCollector:
                 for frames, (task_to, motion_to) in parts:
                     if not frames.shape[0]:  # (a TensorDict of batch size [0] has numel() 1)
                         continue
-                    task_td, motion_td = B.supervision(frames, self.observation_keys)
+                    task_td, motion_td = B.supervision(frames, self.observation_keys, self.hold)
                     if len(task_td):
                         task_to.extend(task_td)
                         motion_to.extend(motion_td)

@@ -213,6 +213,9 @@ class Domain(ABC):
 
     # DART noise perturbs these control entries (velocities, not the gripper)
     perturbed_controls: ClassVar[slice] = slice(None)
+    # Schemas whose path ends at rest where the next action starts (``collect.arrival_rows``
+    # teaches π_lo to hold there, ``data/arrival.py``); holding zeroes perturbed_controls.
+    arrival_schemas: ClassVar[tuple[str, ...]] = ()
 
     def plot_run(self, run, path: str, title: str = "") -> None:
         """Draws a solved problem (``tamprl plan --plot``): a :class:`tamprl.tamp.run.PlanRun`."""

@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 
 from tamprl.data import buffers as B
+from tamprl.data.arrival import ArrivalHold
 from tamprl.nodes.messages import TaskRequest
 from tamprl.policies.cpu import small_net_cpu_mode
 from tamprl.tamp.solver import TAMPStats
@@ -44,6 +45,7 @@ class MotionNode:
         self.expert = ExpertPolicy(self.solver, action_noise=recipe.collect.action_noise, seed=seed,
                                    run_log=None, node=name, noise_steps=recipe.collect.action_noise_steps,
                                    noise_schemas=tuple(recipe.collect.action_noise_schemas))
+        self.hold = ArrivalHold.for_domain(self.domain, recipe.collect.arrival_rows)
         self.weights, self.feedback, self.feedback_after = weights, feedback, feedback_after
         self.run_log = run_log
         self.name = name
@@ -112,7 +114,7 @@ class MotionNode:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # backends warn on inexact QP solves; SCO checks every step itself
             roll = self.domain.expert_episode(self.env, self.expert, problem)
-        task_td, motion_td = B.supervision(roll, self.domain.observation_keys)
+        task_td, motion_td = B.supervision(roll, self.domain.observation_keys, self.hold)
         if len(task_td):
             task_buf, motion_buf = self.explore_buffers if origin == "explore" else (self.task_buffer, self.motion_buffer)
             task_buf.extend(task_td)

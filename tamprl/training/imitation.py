@@ -11,6 +11,7 @@ import torch
 from tqdm import tqdm
 
 from tamprl.data import buffers as B
+from tamprl.data.arrival import ArrivalHold
 from tamprl.data.collection import SupervisionCollector
 from tamprl.data.run_log import RunLog
 from tamprl.data.sampling import StorageSampler
@@ -154,6 +155,7 @@ class ImitationTrainer:
                 action_noise=r.collect.action_noise, pixels=r.env.pixels, pixel_size=r.env.pixel_size,
                 run_dir=self.run_dir, learner_lead=self._learner_lead, noise_steps=r.collect.action_noise_steps,
                 noise_schemas=tuple(r.collect.action_noise_schemas),
+                hold=ArrivalHold.for_domain(self.domain, r.collect.arrival_rows),
             )
         stats = self._collector.collect(r.collect.episodes_per_round, self.task_buffer, self.motion_buffer,
                                         desc=f"round {self.round + 1}: expert episodes", progress=self.progress,

@@ -236,27 +236,28 @@ def test_a_grasp_ends_when_the_fingers_rest_on_the_object(can, can_env):
 
 
 def test_noisy_observations_the_expert_plans_from_the_true_state():
+    """Each observation draws fresh noise, so the expert's own rollouts give the samples
+    (a robosuite reset costs a second: no extra resets for the statistics)."""
     domain = make_domain("robosuite-pickplace", {"objects": "can", "observation_noise": 0.01})
     env = domain.make_env(seed=0)
     check_env_specs(env)
     ranges = F.initial_ranges(("can",))
-    diffs = []
-    blank = env.reset().empty()  # a robosuite reset costs a second: one for the template, one per problem
-    for seed in range(20):
-        td = env.reset(blank.clone().set(keys.PROBLEM_SEED, torch.tensor([seed])))
-        diffs.append((td[keys.OBSERVATION] - td[keys.STATE]).numpy())
-    sd = np.std(diffs, axis=0)
-    varied = ranges > 1e-3
-    assert np.all(sd[~varied] < 1e-5)  # an entry that hardly varies gets hardly any noise
-    ratio = sd[varied] / (0.01 * ranges[varied])
-    assert np.all((ratio > 0.4) & (ratio < 2.0)), ratio  # 20 samples of a standard deviation
     expert = ExpertPolicy(make_solver(domain))
-    successes = 0
+    blank = env.reset().empty()
+    successes, diffs = 0, []
     for seed in SEEDS[:2]:
         td = env.reset(blank.clone().set(keys.PROBLEM_SEED, torch.tensor([seed])))
         roll = env.rollout(env.max_steps, expert, tensordict=td, auto_reset=False, break_when_any_done=True)
         successes += bool(roll["next", keys.SUCCESS][-1])
+        diffs.append((roll[keys.OBSERVATION] - roll[keys.STATE]).numpy())
     assert successes >= 1
+    diffs = np.concatenate(diffs)
+    assert len(diffs) >= 40
+    sd = np.std(diffs, axis=0)
+    varied = ranges > 1e-3
+    assert np.all(sd[~varied] < 1e-5)  # an entry that hardly varies gets hardly any noise
+    ratio = sd[varied] / (0.01 * ranges[varied])
+    assert np.all((ratio > 0.7) & (ratio < 1.4)), ratio  # a standard deviation from 40+ samples
     with pytest.raises(Exception, match="observation_noise"):
         make_domain("robosuite-pickplace", {"objects": "can", "observation_noise": 2.0})
     env.rs.close()

@@ -79,6 +79,7 @@ class RoboSuitePickPlaceDomain(Domain):
     planner_options = {"ff": {"achievers": "cover"}}
     plan_defaults = {"objects": "can"}
     perturbed_controls = slice(0, 7)  # DART noise on the joint velocities, not the gripper
+    arrival_schemas = ("moveto", "moveholding")  # the grasp and the putdown start at their ends
     observation_keys = (keys.OBSERVATION, keys.GOAL)
 
     def __init__(self, config: RoboSuitePickPlaceConfig | None = None):
