@@ -335,3 +335,31 @@ def test_load_policy_gives_the_2d_domain_the_same_entry_point():
         roll = env.rollout(policy.max_steps, policy, tensordict=td, auto_reset=False, break_when_any_done=True)
         successes += bool(roll["next", keys.SUCCESS][-1])
     assert successes >= 2
+
+
+@pytest.mark.skipif(not CAN.exists(), reason="no shipped can checkpoint")
+def test_the_task_planner_drives_the_shipped_can_policys_low_level():
+    """tools/oracle_task_robosuite.py: π_lo under the planner's switching. Each action
+    is the first of an FF plan from the simulator's state, kept until its postcondition
+    holds; the shipped can's π_lo places the can so on most problems (10 of 10 measured)."""
+    import importlib.util
+
+    from tamprl.recipes import domain_for_test
+    from tamprl.training.checkpoints import load_policy
+
+    spec = importlib.util.spec_from_file_location("oracle_task_robosuite", ROOT / "tools" / "oracle_task_robosuite.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    policy, recipe = load_policy(CAN)
+    domain = domain_for_test(recipe, {})
+    env = domain.make_env(seed=SEEDS[0], evaluation=True)
+    solver = make_solver(domain)
+    with torch.no_grad():
+        rows = [tool.planner_episode(domain, solver, env, policy, s, grasp_delay=8) for s in SEEDS[:2]]
+    env.rs.close()
+    assert sum(r["success"] for r in rows) >= 1
+    for r in rows:
+        schemas = [a.split(":", 1)[1].split()[0].strip("(") for a in r["actions"]]
+        assert schemas[:4] == ["moveto", "grasp", "moveholding", "putdown"] or not r["success"], r["actions"]
+        assert r["plans"] == len(r["actions"]) and 0 < r["steps"] <= env.max_steps
+        assert r["success"] == (r["reason"] == "")
