@@ -58,12 +58,12 @@ def test_arrival_rows_hold_the_next_actions_first_state_under_the_arrived_action
         assert torch.equal(row[keys.TASK_PARAMS], frames[i][keys.TASK_PARAMS])  # the arrived action's object
         assert torch.equal(row[keys.OBSERVATION], frames[i + 1][keys.OBSERVATION])  # where the next action starts
         assert torch.all(row[keys.ACTION][vel] == 0)
-        gripper = frames[i][keys.EXPERT_ACTION][7:]
-        assert torch.equal(row[keys.ACTION][7:], gripper)  # open on arrival at the can, closed over its bin
+        gripper = frames[i][keys.EXPERT_ACTION][vel.stop:]
+        assert torch.equal(row[keys.ACTION][vel.stop:], gripper)  # open on arrival at the can, closed over its bin
         # the attention is the expert's for the arrived action at that state (here: the next action's object block)
         assert torch.allclose(row[keys.ATTENTION], frames[i + 1][keys.ATTENTION], atol=1e-6)
         assert torch.equal(extra[k + len(switches)][keys.OBSERVATION], row[keys.OBSERVATION])  # the copies
-    gripper_of = {s: float(frames[i][keys.EXPERT_ACTION][7]) for i, s in switches}
+    gripper_of = {s: float(frames[i][keys.EXPERT_ACTION][vel.stop]) for i, s in switches}
     assert gripper_of["moveto"] < 0 < gripper_of["moveholding"]
 
 

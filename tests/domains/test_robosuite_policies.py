@@ -344,6 +344,7 @@ def test_the_task_planner_drives_the_shipped_can_policys_low_level():
     holds; the shipped can's π_lo places the can so on most problems (10 of 10 measured)."""
     import importlib.util
 
+    from tamprl.domains.robosuite_pickplace.motion import parse_action
     from tamprl.recipes import domain_for_test
     from tamprl.training.checkpoints import load_policy
 
@@ -359,7 +360,7 @@ def test_the_task_planner_drives_the_shipped_can_policys_low_level():
     env.rs.close()
     assert sum(r["success"] for r in rows) >= 1
     for r in rows:
-        schemas = [a.split(":", 1)[1].split()[0].strip("(") for a in r["actions"]]
+        schemas = [parse_action(a.split(":", 1)[1])[0] for a in r["actions"]]  # "step:(schema object)"
         assert schemas[:4] == ["moveto", "grasp", "moveholding", "putdown"] or not r["success"], r["actions"]
         assert r["plans"] == len(r["actions"]) and 0 < r["steps"] <= env.max_steps
         assert r["success"] == (r["reason"] == "")
