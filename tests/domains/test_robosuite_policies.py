@@ -77,6 +77,40 @@ def test_symmetric_yaw_sees_an_object_turned_by_its_grasp_symmetry_as_the_same()
     assert torch.allclose(can.attention(o, torch.tensor(0), torch.tensor([0]), torch.ones(1))[-2:], torch.tensor([1.0, 0.0]))
 
 
+def test_the_grasp_turn_is_the_experts_turn_to_the_nearest_grasp_yaw():
+    """``grasp_turn``: π_lo's attention ends with the wrist turn the expert's approach
+    makes (``motion.nearest_grasp_yaw``, from the hand's yaw), for random hand and object
+    yaws, also beside the 45 degrees where the milk's two nearest yaws swap; 0 for the can."""
+    from tamprl.domains.robosuite_pickplace.arm import site_rotation
+    from tamprl.domains.robosuite_pickplace.motion import nearest_grasp_yaw
+    from tamprl.domains.robosuite_pickplace.world import World, mat_to_quat
+
+    domain = make_domain("robosuite-pickplace", {"objects": "cereal,milk", "grasp_turn": True, "object_kind": False})
+    inputs = domain.policy_inputs()
+    assert inputs.attention_dim == F.ATTENTION_DIM + F.GRASP_TURN_DIM
+    rz = lambda a: np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])  # noqa: E731
+    pos = np.array([[0.1, 0.0, 0.85], [0.0, 0.15, 0.85]])
+    rng = np.random.default_rng(0)
+    cases = [(h, b) for h, b in rng.uniform(-np.pi, np.pi, (200, 2))]
+    cases += [(0.0, np.pi / 4 + e) for e in (-0.02, 0.02)]  # the milk's swap: turns of -45 and +45 degrees
+    for h, b in cases:
+        rot = np.array([rz(b), rz(b + 0.7)])
+        world = World(domain.objects, np.zeros(8), pos, np.array([mat_to_quat(r) for r in rot]))
+        obs = torch.from_numpy(F.encode(np.zeros(7), np.zeros(2), np.zeros(3), site_rotation(h), pos, rot, np.zeros((2, 3))))
+        for i in range(2):
+            want = nearest_grasp_yaw(world, i, h) - h
+            got = float(inputs.attention(obs, torch.tensor(0), torch.tensor([i]), torch.ones(2))[-1])
+            assert abs(got - want) < 1e-4, (domain.objects[i], h, b, got, want)
+    swap = [float(inputs.attention(torch.from_numpy(F.encode(
+        np.zeros(7), np.zeros(2), np.zeros(3), site_rotation(0.0), pos, np.array([rz(b), rz(b)]), np.zeros((2, 3)))),
+        torch.tensor(0), torch.tensor([0]), torch.ones(2))[-1]) for b in (np.pi / 4 - 0.02, np.pi / 4 + 0.02)]
+    assert swap[0] == pytest.approx(np.pi / 4 - 0.02, abs=1e-4) and swap[1] == pytest.approx(-np.pi / 4 + 0.02, abs=1e-4)
+    can = make_domain("robosuite-pickplace", {"objects": "can", "grasp_turn": True}).policy_inputs()
+    o = torch.from_numpy(F.encode(np.zeros(7), np.zeros(2), np.zeros(3), site_rotation(0.3), pos[:1], np.array([rz(1.0)]),
+                                  np.zeros((1, 3))))
+    assert float(can.attention(o, torch.tensor(0), torch.tensor([0]), torch.ones(1))[-1]) == 0.0
+
+
 def test_with_two_objects_the_attention_names_the_actions_object_kind():
     """One control network per schema serves the milk and the cereal, whose grasps differ:
     the attention ends with the action's object's kind; a one-object scene's does not."""

@@ -36,7 +36,7 @@ def parse_objects(spec: str) -> tuple[str, ...]:
 @dataclass
 class RoboSuitePickPlaceConfig(DomainConfig):
     weight_keys: ClassVar[tuple[str, ...]] = ("objects", "robot", "symmetric_yaw", "object_kind", "motion_inputs", "task_features",
-                                               "neighbour_input", "object_networks")
+                                               "neighbour_input", "object_networks", "grasp_turn")
 
     # the objects in the scene, each to its own compartment of the right bin:
     # can | milk | bread | cereal | cereal,milk | all (any comma-separated subset)
@@ -56,6 +56,11 @@ class RoboSuitePickPlaceConfig(DomainConfig):
     # symmetry, as (cos kθ, sin kθ) (see features.attention): what a milk or cereal
     # approach must turn the wrist by is then a smooth function of the input
     symmetric_yaw: bool = False
+    # π_lo's attention also gives the wrist turn to the object's nearest grasp yaw (rad,
+    # features.grasp_turns): the expert turns to the nearest one, so its label jumps where
+    # two grasp yaws are equally near (45 degrees off the milk's faces), and a network
+    # reading the yaw averages the two turns into none there; given the turn it need not
+    grasp_turn: bool = False
     # π_lo's attention also says which kind of object the action names (one-hot over
     # robosuite's four): a schema's control network serves every object, and their grasps
     # differ (height, yaws, finger closure). None: on when the scene holds two or more.

@@ -376,13 +376,15 @@ class RoboSuitePickPlaceDomain(Domain):
         kinds = F.object_kinds(self.objects) if self.config.kind_in_attention else None
         robot_only = self.config.motion_inputs == "robot"
         neighbour = self.config.neighbour_input
+        turns = F.grasp_turns(self.objects) if self.config.grasp_turn else None
         return PolicyInputs(
             task_keys=(keys.OBSERVATION, keys.GOAL),
             motion_keys=() if robot_only else (keys.OBSERVATION,),
             flat_keys=(keys.OBSERVATION, keys.GOAL),
-            attention=lambda o, t, p, g: F.attention(o, t, p, n, orders, kinds, neighbour),
+            attention=lambda o, t, p, g: F.attention(o, t, p, n, orders, kinds, neighbour, turns),
             attention_dim=(F.ATTENTION_DIM + (F.SYMMETRIC_YAW_DIM if orders is not None else 0)
-                           + (F.KIND_DIM if kinds is not None else 0) + (F.NEIGHBOUR_DIM if neighbour else 0)),
+                           + (F.KIND_DIM if kinds is not None else 0) + (F.NEIGHBOUR_DIM if neighbour else 0)
+                           + (F.GRASP_TURN_DIM if turns is not None else 0)),
             task_scales=[obs, goal],
             motion_scales=[obs],
             flat_scales=[obs, goal],

@@ -120,13 +120,26 @@ def object_kinds(objects: tuple[str, ...]) -> torch.Tensor:
     return torch.eye(len(OBJECTS))[[OBJECTS.index(o) for o in objects]]
 
 
+GRASP_TURN_DIM = 1
+
+
+def grasp_turns(objects: tuple[str, ...]) -> torch.Tensor:
+    """(n_objects, 2): per object, the period of its grasp yaws in the hand's frame and
+    the first of them (rad): the milk every pi/2 from 0, the cereal every pi from pi/2
+    (the hand is symmetric); the can (any yaw grasps it) a period of 0."""
+    from tamprl.domains.robosuite_pickplace.scene import GRASP_YAWS
+
+    return torch.tensor([[0.0, 0.0] if GRASP_YAWS[o] is None else [np.pi / len(GRASP_YAWS[o]), GRASP_YAWS[o][0]]
+                         for o in objects])
+
+
 KIND_DIM = 4
 NEIGHBOUR_DIM = 3  # the nearest other object's offset from the action's object, in the hand's frame
 
 
 def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tensor, n_objects: int,
               orders: torch.Tensor | None = None, kinds: torch.Tensor | None = None,
-              neighbour: bool = False) -> torch.Tensor:
+              neighbour: bool = False, turns: torch.Tensor | None = None) -> torch.Tensor:
     """(..., 12): the action's object's block of the observation (where it is from the
     hand, how it is turned, how far from its target), scaled like the observation: what
     π_lo's control networks need. With ``orders`` (``grasp_orders``), (..., 14): also the
@@ -139,7 +152,13 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
     guess from the target displacement which object's grasp to reach for. With
     ``neighbour``, the nearest other object's offset from the action's object follows (3
     more): control networks blind to the other objects (``motion_inputs: robot``) swept
-    the carried milk through a cereal box 10 cm away, or closed the fingers on it."""
+    the carried milk through a cereal box 10 cm away, or closed the fingers on it. With
+    ``turns`` (``grasp_turns``), the wrist turn to the object's nearest grasp yaw follows
+    (1 more, rad; 0 for the can): the expert turns to the nearest, so where two are
+    equally near its label jumps from one turn to the opposite one, and a network that
+    must find the turn from the yaw averages the two into none (milk approaches that
+    started 40-45 degrees off its faces ended 25-30 off, and the fingers closed on the
+    carton's corners)."""
     per = observation[..., OBJECTS_START:OBJECTS_START + PER_OBJECT * n_objects].unflatten(-1, (n_objects, PER_OBJECT))
     i = params[..., 0].clamp(0, n_objects - 1).long()
     raw = torch.gather(per, -2, i[..., None, None].expand(*i.shape, 1, PER_OBJECT)).squeeze(-2)
@@ -157,6 +176,11 @@ def attention(observation: torch.Tensor, task: torch.Tensor, params: torch.Tenso
         j = d.argmin(dim=-1)
         near = torch.gather(rel, -2, j[..., None, None].expand(*j.shape, 1, 3)).squeeze(-2)
         parts.append(near * TRANSLATION_SCALE)
+    if turns is not None:
+        period, first = turns.to(block.dtype)[i].unbind(-1)
+        theta = torch.atan2(raw[..., 4], raw[..., 3])  # the object's x axis in the hand's frame
+        wrapped = torch.remainder(first - theta + period / 2, period.clamp_min(1e-6)) - period / 2
+        parts.append(torch.where(period > 0, wrapped, torch.zeros_like(wrapped))[..., None])
     return torch.cat(parts, dim=-1) if len(parts) > 1 else block
 
 
