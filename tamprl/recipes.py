@@ -107,6 +107,10 @@ class PolicyConfig:
     kind: str = "hierarchical"  # or "flat" (imitation baseline) or "gaussian" (PPO's actor)
     task_hidden: list[int] = field(default_factory=lambda: [96, 96])
     motion_hidden: list[int] = field(default_factory=lambda: [64, 64])
+    # π_hi's trunk: "mlp" over the whole observation (the paper's), or "objects", one
+    # network shared by the objects (policies/object_trunk.py; the domain says where
+    # each object's entries lie)
+    task_net: str = "mlp"
 
 
 @dataclass
@@ -544,6 +548,8 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
         bad("exploration", f"exploration: nodes and max_candidates must be >= 1, temperature and eta > 0; "
                            f"got nodes={ex.nodes}, temperature={ex.temperature}, eta={ex.eta}, "
                            f"max_candidates={ex.max_candidates}")
+    if recipe.policy.task_net not in ("mlp", "objects"):
+        bad("policy.task_net", f"policy.task_net must be 'mlp' or 'objects', got {recipe.policy.task_net!r}")
     if recipe.policy.kind not in POLICY_KINDS:
         bad("policy.kind", f"policy.kind must be 'hierarchical', 'flat' or 'gaussian', got {recipe.policy.kind!r}")
     if tr.algorithm not in ALGORITHMS:

@@ -96,6 +96,9 @@ class PolicyInputs:
     # vocabulary's ``object_slot``), where one network per schema serves objects whose
     # motions differ (robosuite's milk and cereal grasps: height, yaw, closure)
     motion_per_object: bool = False
+    # where π_hi's scaled inputs hold the robot, each object's block and its goal flag
+    # (an ``ObjectLayout``), for ``policy.task_net: objects``; None: the domain has none
+    task_objects: object = None
 
 
 class Domain(ABC):

@@ -44,10 +44,19 @@ def _action_dim(domain) -> int:
 def hierarchical(domain, cfg) -> HierarchicalPolicy:
     """π_lo ∘ attention ∘ π_hi (paper 3.2)."""
     inputs, vocab = domain.policy_inputs(), domain.vocabulary
+    layout = None
+    if cfg.task_net == "objects":
+        if inputs.task_objects is None:
+            raise ValueError(f"policy.task_net 'objects': domain {domain.name!r} does not say where its "
+                             f"observation holds each object (PolicyInputs.task_objects); use 'mlp'")
+        layout = inputs.task_objects
+    elif cfg.task_net != "mlp":
+        raise ValueError(f"policy.task_net must be 'mlp' or 'objects', got {cfg.task_net!r}")
     task = TaskPolicy(
         inputs.task_keys, _dims(domain, inputs.task_keys), len(vocab.schemas), vocab.slot_sizes, vocab.slot_used,
         tuple(cfg.task_hidden), goal_features=inputs.task_features, goal_features_dim=inputs.task_features_dim,
         input_scales=inputs.task_scales, logit_prior=inputs.logit_prior, slot_rule=inputs.slot_rule,
+        object_layout=layout,
     )
     motion = MotionPolicy(
         inputs.motion_keys, _dims(domain, inputs.motion_keys), inputs.attention_dim, _action_dim(domain),

@@ -25,7 +25,7 @@ class TaskPolicy(TensorDictModuleBase):
     def __init__(self, in_keys, in_dims, n_types: int, slot_sizes: tuple[int, ...],
                  slot_used: torch.Tensor, hidden: tuple[int, ...] = (96, 96),
                  goal_features=None, goal_features_dim: int = 0, input_scales=None, logit_prior=None,
-                 slot_rule=None):
+                 slot_rule=None, object_layout=None):
         """``in_keys``, ``in_dims``: the entries π_hi reads and their sizes (the domain's
         ``policy_inputs``, sized from the env's specs).
         ``goal_features(observation, goal)``: optional domain features appended
@@ -35,7 +35,10 @@ class TaskPolicy(TensorDictModuleBase):
         (e.g. toward the held object's goal target); the trunk learns the residual.
         ``slot_rule(observation, goal, task, params) -> params``: optional rule that
         settles slots at act time whatever the logits say (a prior is only a bias: at
-        targets moved outside training the trunk's logits outgrew it)."""
+        targets moved outside training the trunk's logits outgrew it).
+        ``object_layout`` (an :class:`~tamprl.policies.object_trunk.ObjectLayout`): the
+        trunk is one network shared by the objects (``policy.task_net: objects``); the
+        actions must take one parameter, the object."""
         super().__init__()
         self.goal_features = goal_features
         self.logit_prior = logit_prior
@@ -46,7 +49,16 @@ class TaskPolicy(TensorDictModuleBase):
         self.slot_sizes = tuple(slot_sizes)
         self.register_buffer("slot_used", slot_used.clone().bool())  # (n_types, n_slots)
         self.scale = InputScale(input_scales)
-        self.trunk = mlp(sum(in_dims) + goal_features_dim, n_types * (1 + sum(slot_sizes)), hidden)
+        n_in = sum(in_dims) + goal_features_dim
+        if object_layout is None:
+            self.trunk = mlp(n_in, n_types * (1 + sum(slot_sizes)), hidden)
+        else:
+            from tamprl.policies.object_trunk import ObjectTrunk
+
+            if tuple(slot_sizes) != (object_layout.n_objects,):
+                raise ValueError(f"policy.task_net 'objects' needs actions with one parameter, the object "
+                                 f"({object_layout.n_objects} of them); this domain's slots are {tuple(slot_sizes)}")
+            self.trunk = ObjectTrunk(object_layout, n_in, n_types, hidden)
 
     def logits(self, td) -> torch.Tensor:
         x = self.scale(*(td.get(k) for k in self.in_keys))

@@ -159,6 +159,48 @@ def test_robot_motion_inputs_make_an_action_blind_to_the_other_objects():
         make_domain("robosuite-pickplace", {"objects": "can", "motion_inputs": "objects"})
 
 
+def test_an_object_trunk_treats_the_objects_alike_and_trains_like_the_mlp():
+    """``policy.task_net: objects``: swapping the milk's and the cereal's blocks and goal
+    flags swaps their logits of every type and leaves the type logits as they were; the
+    same loss trains it (a few steps lower it on fixed rows); a domain whose actions take
+    more than the object, or that gives no layout, is refused by name."""
+    from tensordict import TensorDict
+
+    from tamprl.objectives.task_imitation import TaskImitationLoss
+    from tamprl.policies.kinds import build_policy
+    from tamprl.recipes import RecipeError, recipe_from_dict
+
+    recipe = recipe_from_dict({"domain": {"name": "robosuite-pickplace", "objects": "cereal,milk"},
+                               "policy": {"task_net": "objects", "task_hidden": [32, 32]}}, "<test>")
+    torch.manual_seed(0)
+    tp = build_policy(recipe).task_policy
+    obs = torch.randn(64, F.obs_dim(2), generator=torch.Generator().manual_seed(1))
+    goal = torch.randint(0, 2, (64, 2), generator=torch.Generator().manual_seed(2)).float()
+    swapped = obs.clone()
+    swapped[:, F.object_block(2, 0)], swapped[:, F.object_block(2, 1)] = obs[:, F.object_block(2, 1)], obs[:, F.object_block(2, 0)]
+    with torch.no_grad():
+        a = tp.logits(TensorDict({keys.OBSERVATION: obs, keys.GOAL: goal}, [64]))
+        b = tp.logits(TensorDict({keys.OBSERVATION: swapped, keys.GOAL: goal.flip(-1)}, [64]))
+    n = tp.n_types
+    assert torch.allclose(a[:, :n], b[:, :n], atol=1e-5)
+    assert torch.allclose(a[:, n:].unflatten(-1, (n, 2)), b[:, n:].unflatten(-1, (n, 2)).flip(-1), atol=1e-5)
+    rows = TensorDict({keys.OBSERVATION: obs, keys.GOAL: goal, keys.TASK: torch.randint(0, n, (64,)),
+                       keys.TASK_PARAMS: torch.randint(0, 2, (64, 1))}, [64])
+    loss = TaskImitationLoss(tp)
+    opt = torch.optim.Adam(tp.parameters(), lr=1e-2)
+    first = float(loss(rows)["loss_task"].detach())
+    for _ in range(50):
+        out = loss(rows)
+        opt.zero_grad()
+        out["loss_task"].backward()
+        opt.step()
+    assert float(loss(rows)["loss_task"].detach()) < 0.7 * first
+    with pytest.raises(ValueError, match="pickplace2d"):
+        build_policy(recipe_from_dict({"domain": {"name": "pickplace2d"}, "policy": {"task_net": "objects"}}, "<test>"))
+    with pytest.raises(RecipeError, match="policy.task_net"):
+        recipe_from_dict({"domain": {"name": "robosuite-pickplace"}, "policy": {"task_net": "graph"}}, "r.yaml")
+
+
 def test_object_networks_give_each_object_its_own_control_network():
     """``object_networks``: a control network per schema and object. A row runs the net
     of its schema and of the object its action names, alone or in a batch, and the loss

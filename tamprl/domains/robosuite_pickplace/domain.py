@@ -369,6 +369,7 @@ class RoboSuitePickPlaceDomain(Domain):
 
         from tamprl.domains.base import PolicyInputs
         from tamprl.domains.robosuite_pickplace import features as F
+        from tamprl.policies.object_trunk import ObjectLayout
 
         n = len(self.objects)
         obs, goal = F.input_scales(n), torch.ones(n)  # the goal is a 0/1 flag per object
@@ -394,4 +395,6 @@ class RoboSuitePickPlaceDomain(Domain):
             motion_entries=tuple(range(F.OBJECTS_START)) if robot_only else None,
             motion_entry_scales=obs[:F.OBJECTS_START] if robot_only else None,
             motion_per_object=self.config.object_networks,
+            # π_hi's inputs are the observation, then one goal flag per object
+            task_objects=ObjectLayout(tuple(range(F.OBJECTS_START)), F.OBJECTS_START, F.PER_OBJECT, n, F.obs_dim(n)),
         )
