@@ -84,6 +84,31 @@ def test_a_junction_of_two_episodes_is_no_arrival(can_rolls):
     assert held(joined) == held(frames[: a + 1]) + held(frames[b:])
 
 
+def test_compare_task_nets_fits_both_trunks_on_held_out_plans(can_rolls, tmp_path):
+    """tools/compare_task_nets.py on the two real episodes' task rows and a recipe: one
+    row per trunk, accuracies in [0, 100]%; an unknown trunk is refused by name."""
+    import subprocess
+    import sys
+
+    domain, frames = can_rolls
+    task_rows, _ = B.supervision(frames, domain.observation_keys)
+    rb = B.make_buffer(10_000)
+    rb.extend(task_rows)
+    B.save_buffer(rb, tmp_path / "task")
+    (tmp_path / "r.yaml").write_text("domain: {name: robosuite-pickplace, objects: can}\ntrain: {batch_size: 32}\n")
+    cmd = [sys.executable, "tools/compare_task_nets.py", "--recipe", str(tmp_path / "r.yaml"), "--buffer",
+           str(tmp_path / "task"), "--steps", "20", "--held-out", "0.5", "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    import json
+
+    rows = json.loads(out.stdout.strip().splitlines()[-1])
+    assert [r["net"] for r in rows] == ["mlp", "objects"]
+    assert all(0.0 <= r[k] <= 1.0 for r in rows for k in ("held_out_type", "held_out_action", "switch_action"))
+    bad = subprocess.run(cmd[:-1] + ["--nets", "graph"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "policy.task_net must be 'mlp' or 'objects'" in bad.stderr
+
+
 def test_arrival_rows_recipe_errors(tmp_path):
     r = recipe_from_dict({"domain": {"name": "robosuite-pickplace", "objects": "can"},
                           "collect": {"arrival_rows": 2}}, "r.yaml")
