@@ -50,6 +50,9 @@ class CollectConfig:
     # only the expert's rows are kept. 0: every episode is the expert's from the start.
     policy_lead: float = 0.0
     policy_lead_steps: int = 200
+    # the first round whose episodes the learner may start: a learner that places nothing
+    # yet only leads the expert into states worth no label (knocked-over objects)
+    policy_lead_from: int = 2
     # Arrival rows (data/arrival.py): this many motion rows per arrival of the domain's
     # arrival_schemas, at the next action's first state, labelled with the arrived action
     # and a control that holds still. 0: none. π_hi never sees them.
@@ -436,10 +439,12 @@ def _ignored_by_runtime(recipe: Recipe) -> list[str]:
     if algo == "ppo":
         unread += ["collect.episodes_per_round", "collect.action_noise", "collect.action_noise_steps",
                    "collect.action_noise_schemas", "collect.policy_lead", "collect.arrival_rows",
+                   "collect.policy_lead_from",
                    "train.steps_per_round", "train.mix",
                    "train.polish_min", "train.ema_decay"]
     elif kind != "rounds":
-        unread += ["collect.workers", "collect.episodes_per_round", "collect.policy_lead", "train.steps_per_round"]
+        unread += ["collect.workers", "collect.episodes_per_round", "collect.policy_lead", "collect.policy_lead_from",
+                   "train.steps_per_round"]
     else:
         unread += ["runtime.task_nodes", "runtime.motion_nodes", "runtime.sample_prob", "runtime.train_steps_per_call",
                    "runtime.publish_every", "runtime.train_steps_per_plan", "runtime.round_min"]
@@ -518,6 +523,9 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
     if recipe.collect.arrival_rows and not recipe.make_domain().arrival_schemas:
         bad("collect.arrival_rows", f"collect.arrival_rows: {recipe.domain_name} names no arrival_schemas (schemas "
                                     f"whose path ends at rest where the next action starts); leave it 0")
+    if recipe.collect.policy_lead_from < 2:
+        bad("collect.policy_lead_from", f"collect.policy_lead_from must be at least 2 (round 1 has no learner yet), got "
+                                        f"{recipe.collect.policy_lead_from}")
     if recipe.collect.policy_lead_steps < 1:
         bad("collect.policy_lead_steps", f"collect.policy_lead_steps must be at least 1, got "
                                          f"{recipe.collect.policy_lead_steps}")

@@ -116,6 +116,30 @@ def test_fit_updates_the_average_as_averaged_model_does(tmp_path, small_nets):
     assert torch.equal(trainer.eval_policy.state_dict()[name], ours["module." + name])
 
 
+def test_the_learner_leads_episodes_from_policy_lead_from_on(tmp_path, small_nets):
+    """collect.policy_lead_from: the learner's weights reach the collectors (RUN/learner-
+    policy.pt) only for the rounds from that one on; a file left from before is removed
+    when an earlier round collects."""
+    from tamprl.tamp.handoff import LEARNER_FILE
+
+    recipe = load_recipe(SMOKE, ["collect.policy_lead=1.0", "collect.policy_lead_from=3", "eval.episodes=1",
+                                 "eval.every=10", "train.rounds=5"])
+    trainer = ImitationTrainer(recipe, tmp_path / "run", progress=False, verbose=False)
+    learner = tmp_path / "run" / LEARNER_FILE
+    learner.write_bytes(b"stale")
+    try:
+        trainer.collect()  # round 1 collects: no learner yet, and the stale file is gone
+        assert not learner.exists()
+        trainer.end_round({}, elapsed=0.0)  # round 1 done; round 2 is still the expert's
+        assert not learner.exists()
+        trainer.end_round({}, elapsed=0.0)  # round 2 done; round 3's episodes may start with the learner
+        assert learner.exists() and load_policy(learner)[0] is not None
+    finally:
+        trainer.close()
+    with pytest.raises(Exception, match="collect.policy_lead_from must be at least 2"):
+        load_recipe(SMOKE, ["collect.policy_lead_from=1"])
+
+
 def test_mixed_batches_follow_the_shares_and_flag_negatives(tmp_path):
     """train.mix: base / exploration / negatives; an empty buffer's share goes to the rest."""
     recipe = load_recipe(SMOKE, ["train.batch_size=100", "train.mix=[0.5, 0.3, 0.2]"])

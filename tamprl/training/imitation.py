@@ -148,6 +148,9 @@ class ImitationTrainer:
     # -- the three phases of a round --
     def collect(self) -> dict:
         r = self.recipe
+        learner = self.run_dir / LEARNER_FILE
+        if self._learner_lead is not None and self.round + 1 < r.collect.policy_lead_from and learner.exists():
+            learner.unlink()  # a resumed run's learner from before: not yet
         if self._collector is None:
             # seeded by the round it starts at, so a resumed run does not replay the same problems
             self._collector = SupervisionCollector(
@@ -345,8 +348,8 @@ class ImitationTrainer:
         if self.verbose:
             tqdm.write(round_line(row, r, self.episodes_collected))
         self.save()
-        if self._learner_lead is not None:  # the collectors' learners start the next round's episodes
-            self.save_eval_policy(self.run_dir / LEARNER_FILE)
+        if self._learner_lead is not None and self.round + 1 >= r.collect.policy_lead_from:
+            self.save_eval_policy(self.run_dir / LEARNER_FILE)  # the collectors' learners start the next round's episodes
         self.plot()
         return row
 
