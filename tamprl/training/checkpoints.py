@@ -18,7 +18,7 @@ CHECKPOINT = "checkpoint.pt"
 BEFORE_POLISH = "policy-before-polish.pt"  # the shipped policy as it was before train.polish_min
 SHIPPED_KEYS = ("recipe", "policy", "round", "elapsed", "history", "episodes_collected", "domain")
 # the generic settings that change what the weights mean (the domain names its own)
-POLICY_WEIGHT_KEYS = ("kind", "task_hidden", "motion_hidden")
+POLICY_WEIGHT_KEYS = ("kind", "task_hidden", "motion_hidden", "task_net")
 
 
 class DamagedCheckpoint(ValueError):

@@ -159,11 +159,12 @@ def test_robot_motion_inputs_make_an_action_blind_to_the_other_objects():
         make_domain("robosuite-pickplace", {"objects": "can", "motion_inputs": "objects"})
 
 
-def test_an_object_trunk_treats_the_objects_alike_and_trains_like_the_mlp():
+def test_an_object_trunk_treats_the_objects_alike_and_trains_like_the_mlp(tmp_path):
     """``policy.task_net: objects``: swapping the milk's and the cereal's blocks and goal
     flags swaps their logits of every type and leaves the type logits as they were; the
     same loss trains it (a few steps lower it on fixed rows); a domain whose actions take
-    more than the object, or that gives no layout, is refused by name."""
+    more than the object, or that gives no layout, is refused by name, and so is a resume
+    with the other trunk."""
     from tensordict import TensorDict
 
     from tamprl.objectives.task_imitation import TaskImitationLoss
@@ -197,6 +198,15 @@ def test_an_object_trunk_treats_the_objects_alike_and_trains_like_the_mlp():
     assert float(loss(rows)["loss_task"].detach()) < 0.7 * first
     with pytest.raises(ValueError, match="pickplace2d"):
         build_policy(recipe_from_dict({"domain": {"name": "pickplace2d"}, "policy": {"task_net": "objects"}}, "<test>"))
+    from tamprl.training.checkpoints import read_checkpoint
+
+    run = tmp_path / "run"
+    run.mkdir()
+    torch.save({"recipe": recipe.to_dict(), "policy": {}}, run / "checkpoint.pt")
+    flat = recipe_from_dict({"domain": {"name": "robosuite-pickplace", "objects": "cereal,milk"},
+                             "policy": {"task_hidden": [32, 32]}}, "<test>")
+    with pytest.raises(ValueError, match="trained with policy.task_net 'objects', the recipe says 'mlp'"):
+        read_checkpoint(flat, run)
     with pytest.raises(RecipeError, match="policy.task_net"):
         recipe_from_dict({"domain": {"name": "robosuite-pickplace"}, "policy": {"task_net": "graph"}}, "r.yaml")
 
