@@ -18,6 +18,7 @@ from tamprl.domains import DomainConfig, DomainConfigError
 from tamprl.seeds import EVAL_SEED_START
 
 POLICY_KINDS = ("hierarchical", "flat", "gaussian")
+TASK_NETS = ("mlp", "objects")  # policy.task_net: π_hi's flat trunk, or one shared by the objects
 ALGORITHMS = ("imitation", "ppo")
 RUNTIMES = ("rounds", "inline", "ray")
 
@@ -556,7 +557,7 @@ def _validate(recipe: Recipe, blame: _Where) -> None:
         bad("exploration", f"exploration: nodes and max_candidates must be >= 1, temperature and eta > 0; "
                            f"got nodes={ex.nodes}, temperature={ex.temperature}, eta={ex.eta}, "
                            f"max_candidates={ex.max_candidates}")
-    if recipe.policy.task_net not in ("mlp", "objects"):
+    if recipe.policy.task_net not in TASK_NETS:
         bad("policy.task_net", f"policy.task_net must be 'mlp' or 'objects', got {recipe.policy.task_net!r}")
     if recipe.policy.kind not in POLICY_KINDS:
         bad("policy.kind", f"policy.kind must be 'hierarchical', 'flat' or 'gaussian', got {recipe.policy.kind!r}")

@@ -90,8 +90,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
     args = ap.parse_args()
+    from tamprl.recipes import TASK_NETS
+
     nets = [n.strip() for n in args.nets.split(",") if n.strip()]
-    if not nets or any(n not in ("mlp", "objects") for n in nets):
+    if not nets or any(n not in TASK_NETS for n in nets):
         raise SystemExit(f"--nets {args.nets!r}: policy.task_net must be 'mlp' or 'objects'")
     warnings.filterwarnings("ignore")
     import torch

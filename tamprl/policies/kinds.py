@@ -50,8 +50,6 @@ def hierarchical(domain, cfg) -> HierarchicalPolicy:
             raise ValueError(f"policy.task_net 'objects': domain {domain.name!r} does not say where its "
                              f"observation holds each object (PolicyInputs.task_objects); use 'mlp'")
         layout = inputs.task_objects
-    elif cfg.task_net != "mlp":
-        raise ValueError(f"policy.task_net must be 'mlp' or 'objects', got {cfg.task_net!r}")
     task = TaskPolicy(
         inputs.task_keys, _dims(domain, inputs.task_keys), len(vocab.schemas), vocab.slot_sizes, vocab.slot_used,
         tuple(cfg.task_hidden), goal_features=inputs.task_features, goal_features_dim=inputs.task_features_dim,
